@@ -1,0 +1,1 @@
+"""assistdress package."""
