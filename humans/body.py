@@ -320,7 +320,7 @@ class HumanBuilder:
             (-Y, _mirror(X, side), _mirror(-Z, side)),
             f"{side}_thigh",
             "leg",
-            (Capsule((0.0, 0.0, -0.12 * L_t), (0.0, 0.0, -L_t), s.radius("thigh")),),
+            (Capsule((0.0, 0.0, -0.2 * L_t), (0.0, 0.0, -L_t), s.radius("thigh")),),
         )
         shank = self.add(
             f"{side}_knee",
@@ -343,6 +343,15 @@ class HumanBuilder:
             "leg",
             (Capsule((-0.2 * L_foot + r_f, 0.0, foot_z), (0.8 * L_foot - r_f, 0.0, foot_z), r_f),),
         )
+
+
+# Arms a little away from the sides: the neutral standing and sitting arm pose.
+RELAXED_ARMS = {
+    "l_shoulder_abduction": 0.3,
+    "r_shoulder_abduction": 0.3,
+    "l_elbow": 0.2,
+    "r_elbow": 0.2,
+}
 
 
 # End effectors and their "tips" (paper Eq. 3: r(q), centre to tip) in the segment frame.
@@ -398,13 +407,18 @@ class Human:
         return q
 
     def standing(self, x: float = 0.0, y: float = 0.0, yaw: float = 0.0) -> np.ndarray:
-        """Standing upright with the feet on the floor at (x, y), facing ``yaw``."""
+        """Standing upright with the feet on the floor at (x, y), facing ``yaw``.
+
+        The arms hang slightly away from the body (an A-pose) so that the pose is free of
+        sphere overlaps (Eq. 1).
+        """
         return self.pose(
             {
                 "pelvis_tx": x,
                 "pelvis_ty": y,
                 "pelvis_tz": self.standing_root_height(),
                 "pelvis_rz": yaw,
+                **RELAXED_ARMS,
             }
         )
 
@@ -423,7 +437,7 @@ class Human:
                 "r_hip_flexion": np.pi / 2,
                 "l_knee": np.pi / 2,
                 "r_knee": np.pi / 2,
-                **self.RELAXED_ARMS,
+                **RELAXED_ARMS,
             }
         )
 
