@@ -217,7 +217,7 @@ class HumanBuilder:
         neck_z = s.length("shoulder_height") + 0.015 * s.height_m - s.length("hip_height") - spine_z
         r_t = s.radius("torso")
         torso_caps = (
-            Capsule((0.0, 0.0, 0.0), (0.0, 0.0, neck_z - 0.12 * s.height_m), r_t),
+            Capsule((0.0, 0.0, 0.03 * s.height_m), (0.0, 0.0, neck_z - 0.12 * s.height_m), r_t),
             Capsule(
                 (-0.01, -0.045 * s.height_m, neck_z - 0.09 * s.height_m),
                 (-0.01, 0.045 * s.height_m, neck_z - 0.09 * s.height_m),
