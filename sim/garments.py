@@ -1,0 +1,467 @@
+"""Procedural garments: robe, jacket, vest (a torso with optional sleeves) and shorts.
+
+Every generator takes a :class:`GarmentSizing` (plain numbers, metres, in the frame of a
+person standing at the origin facing +x with z up) and a target triangle count, and
+returns a welded, edge-connected, consistently oriented :class:`~sim.garment.Garment`
+whose normals point away from the body. The torso is a parametric surface
+``(theta, z) -> ellipse(a(z), b(z))`` with ``theta`` measured from the front (+x) toward
+the left (+y); sleeves are tubes whose first ring *is* the armhole's vertex loop, so the
+mesh is welded by construction.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from sim.garment import Feature, Garment, validate_mesh
+
+
+@dataclass(frozen=True)
+class GarmentSizing:
+    """Body measurements a garment is cut to (m), standing frame (floor at z = 0)."""
+
+    shoulder_z: float = 1.42
+    neck_z: float = 1.47
+    waist_z: float = 1.05
+    hip_z: float = 0.93
+    crotch_z: float = 0.82
+    knee_z: float = 0.50
+    chest_half_depth: float = 0.115
+    chest_half_width: float = 0.19
+    hip_half_width: float = 0.16
+    neck_radius: float = 0.05
+    arm_length: float = 0.58
+    upper_arm_radius: float = 0.045
+    forearm_radius: float = 0.036
+    thigh_radius: float = 0.07
+    leg_y: float = 0.09
+
+    @classmethod
+    def for_human(cls, human) -> GarmentSizing:
+        """Sizing for a ``humans.Human`` standing at the origin."""
+        s = human.shape
+        tree = human.tree
+        T = tree.fk(human.pose({"pelvis_tz": human.standing_root_height()}))
+
+        def z_of(name: str) -> float:
+            return float(T[tree.index(name), 2, 3])
+
+        def y_of(name: str) -> float:
+            return float(T[tree.index(name), 1, 3])
+
+        return cls(
+            shoulder_z=z_of("l_shoulder_flexion") + 0.02 * s.height_m,
+            neck_z=z_of("neck_flexion") + 0.02 * s.height_m,
+            waist_z=z_of("spine_flexion") + 0.03 * s.height_m,
+            hip_z=z_of("pelvis_rx"),
+            crotch_z=z_of("pelvis_rx") - 0.06 * s.height_m,
+            knee_z=z_of("l_knee"),
+            chest_half_depth=s.radius("torso"),
+            chest_half_width=y_of("l_shoulder_flexion"),
+            hip_half_width=y_of("l_hip_flexion") + s.radius("thigh"),
+            neck_radius=s.radius("neck"),
+            arm_length=s.length("upper_arm") + s.length("forearm"),
+            upper_arm_radius=s.radius("upperarm"),
+            forearm_radius=s.radius("forearm"),
+            thigh_radius=s.radius("thigh"),
+            leg_y=y_of("l_hip_flexion"),
+        )
+
+
+@dataclass(frozen=True)
+class TorsoStyle:
+    """How a torso garment is cut."""
+
+    name: str
+    hem_z_offset: float  # hem height relative to the hip (negative: below)
+    ease: float  # extra room around the chest (m)
+    front_gap: float  # half-angle of the open front (rad); 0 closes the front
+    sleeves: bool
+    sleeve_fraction: float = 1.0  # sleeve length as a fraction of the arm
+    sleeve_droop: float = 0.7  # sleeve axis below horizontal (rad)
+    armhole_depth: float = 0.20
+    cuff_ease: float = 0.03
+    material: str = "cotton"
+
+
+ROBE = TorsoStyle(
+    "robe",
+    hem_z_offset=-0.35,
+    ease=0.07,
+    front_gap=0.30,
+    sleeves=True,
+    armhole_depth=0.22,
+    cuff_ease=0.04,
+    material="terry",
+)
+JACKET = TorsoStyle(
+    "jacket",
+    hem_z_offset=-0.05,
+    ease=0.05,
+    front_gap=0.22,
+    sleeves=True,
+    armhole_depth=0.20,
+    cuff_ease=0.03,
+    material="denim",
+)
+VEST = TorsoStyle(
+    "vest",
+    hem_z_offset=0.02,
+    ease=0.05,
+    front_gap=0.25,
+    sleeves=False,
+    armhole_depth=0.22,
+    material="cotton",
+)
+
+
+def _grid_index(n_theta: int):
+    return lambda i, j: j * (n_theta + 1) + i
+
+
+def _torso(sz: GarmentSizing, st: TorsoStyle, h: float):
+    """Torso grid vertices, faces, and index ranges of the two armholes."""
+    z0 = sz.hip_z + st.hem_z_offset
+    z1 = sz.neck_z
+    a_body = sz.chest_half_depth + st.ease
+    b_body = sz.chest_half_width + st.ease
+    a_neck = sz.neck_radius + 0.035
+    b_neck = sz.neck_radius + 0.05
+
+    def axes(z):
+        t = np.clip((z - sz.shoulder_z + 0.03) / (z1 - sz.shoulder_z + 0.03), 0.0, 1.0)
+        t = t**0.7
+        return a_body + (a_neck - a_body) * t, b_body + (b_neck - b_body) * t
+
+    g = st.front_gap
+    mean_perimeter = np.pi * (a_body + b_body) * (1 - g / np.pi)
+    n_theta = max(8, int(round(mean_perimeter / h)))
+    n_z = max(4, int(round((z1 - z0) / h)))
+    theta = np.linspace(g, 2 * np.pi - g, n_theta + 1)
+    z = np.linspace(z0, z1, n_z + 1)
+    idx = _grid_index(n_theta)
+    verts = np.zeros(((n_theta + 1) * (n_z + 1), 3))
+    for j, zj in enumerate(z):
+        a, b = axes(zj)
+        verts[idx(np.arange(n_theta + 1), j)] = np.stack(
+            [a * np.cos(theta), b * np.sin(theta), np.full(n_theta + 1, zj)], axis=1
+        )
+    holes = []
+    if st.sleeves or st.name == "vest":
+        j_lo = int(np.argmin(np.abs(z - (sz.shoulder_z - st.armhole_depth))))
+        j_hi = int(np.argmin(np.abs(z - (sz.shoulder_z - 0.01))))
+        j_hi = max(j_hi, j_lo + 2)
+        width = 0.55 * st.armhole_depth
+        for center in (np.pi / 2, 3 * np.pi / 2):
+            half = width / (2 * b_body)
+            i_lo = int(np.argmin(np.abs(theta - (center - half))))
+            i_hi = int(np.argmin(np.abs(theta - (center + half))))
+            i_hi = max(i_hi, i_lo + 2)
+            holes.append((i_lo, i_hi, j_lo, j_hi))
+    faces = []
+    for j in range(n_z):
+        for i in range(n_theta):
+            if any(il <= i < ih and jl <= j < jh for il, ih, jl, jh in holes):
+                continue
+            a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
+            if (i + j) % 2:
+                faces += [(a, b, c), (a, c, d)]
+            else:
+                faces += [(a, b, d), (b, c, d)]
+    return verts, np.array(faces), holes, idx, n_theta, n_z, theta
+
+
+def _hole_loop(hole, idx) -> np.ndarray:
+    """Vertex ids around a rectangular grid hole, in order."""
+    il, ih, jl, jh = hole
+    loop = [idx(i, jl) for i in range(il, ih)]
+    loop += [idx(ih, j) for j in range(jl, jh)]
+    loop += [idx(i, jh) for i in range(ih, il, -1)]
+    loop += [idx(il, j) for j in range(jh, jl, -1)]
+    return np.array(loop)
+
+
+def _sleeve(verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: float):
+    """Rings of a sleeve leaving the armhole ``loop``; returns new vertices and faces."""
+    ring0 = verts[loop]
+    c0 = ring0.mean(axis=0)
+    s = np.array([0.0, side * np.cos(st.sleeve_droop), -np.sin(st.sleeve_droop)])
+    e1 = np.array([1.0, 0.0, 0.0])
+    e2 = np.cross(s, e1)
+    rel = ring0 - c0
+    phi = np.arctan2(rel @ e2, rel @ e1)
+    length = st.sleeve_fraction * sz.arm_length
+    r_start = np.mean(np.linalg.norm(rel - np.outer(rel @ s, s), axis=1))
+    r_cuff = sz.forearm_radius + st.cuff_ease + 0.02
+    n_rings = max(3, int(round(length / h)))
+    n = len(loop)
+    new = []
+    for k in range(1, n_rings + 1):
+        t = k / n_rings
+        r = r_start + (r_cuff - r_start) * t
+        circle = c0 + s * length * t + r * (np.outer(np.cos(phi), e1) + np.outer(np.sin(phi), e2))
+        w = min(1.0, t / 0.25)
+        new.append((1 - w) * (ring0 + s * length * t) + w * circle)
+    new = np.concatenate(new)
+    base = len(verts)
+    ring_ids = [loop] + [base + k * n + np.arange(n) for k in range(n_rings)]
+    faces = []
+    for k in range(n_rings):
+        A, B = ring_ids[k], ring_ids[k + 1]
+        for i in range(n):
+            i2 = (i + 1) % n
+            faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
+    return new, np.array(faces), ring_ids[-1], np.concatenate(ring_ids[1:])
+
+
+def orient_faces(faces: np.ndarray) -> np.ndarray:
+    """Flip triangles so that neighbours agree in orientation (breadth-first over edges)."""
+    faces = faces.copy()
+    edge_faces: dict[tuple[int, int], list[int]] = {}
+    for fi, f in enumerate(faces):
+        for k in range(3):
+            e = tuple(sorted((int(f[k]), int(f[(k + 1) % 3]))))
+            edge_faces.setdefault(e, []).append(fi)
+    seen = np.zeros(len(faces), dtype=bool)
+    for start in range(len(faces)):
+        if seen[start]:
+            continue
+        seen[start] = True
+        queue = deque([start])
+        while queue:
+            fi = queue.popleft()
+            f = faces[fi]
+            for k in range(3):
+                a, b = int(f[k]), int(f[(k + 1) % 3])
+                for nb in edge_faces[tuple(sorted((a, b)))]:
+                    if nb == fi or seen[nb]:
+                        continue
+                    g = list(faces[nb])
+                    # Consistent neighbours traverse the shared edge as b -> a.
+                    same_way = any(g[m] == a and g[(m + 1) % 3] == b for m in range(3))
+                    if same_way:
+                        faces[nb] = faces[nb][::-1]
+                    seen[nb] = True
+                    queue.append(nb)
+    return faces
+
+
+def _compact(g: Garment) -> Garment:
+    """Drop vertices no triangle uses (the inside of armholes) and renumber the rest."""
+    used = np.zeros(len(g.vertices), dtype=bool)
+    used[g.faces.ravel()] = True
+    new_id = np.cumsum(used) - 1
+    features = {
+        n: replace(f, vertices=new_id[f.vertices[used[f.vertices]]]) for n, f in g.features.items()
+    }
+    regions = {n: m[used] for n, m in g.regions.items()}
+    return replace(
+        g, vertices=g.vertices[used], faces=new_id[g.faces], features=features, regions=regions
+    )
+
+
+def _outward(verts: np.ndarray, faces: np.ndarray, probe_face: int, outward: np.ndarray):
+    a, b, c = verts[faces[probe_face]]
+    n = np.cross(b - a, c - a)
+    return faces if np.dot(n, outward) > 0 else faces[:, ::-1]
+
+
+def _spacing(area: float, target_triangles: int) -> float:
+    if not 50 <= target_triangles <= 200_000:
+        raise ValueError(f"target_triangles must be within 50..200000, got {target_triangles}")
+    return float(np.sqrt(2.0 * area / target_triangles))
+
+
+def torso_garment(
+    style: TorsoStyle, sizing: GarmentSizing | None = None, target_triangles: int = 2000
+) -> Garment:
+    """A robe, jacket or vest: an open-front torso with optional sleeves."""
+    sz = sizing or GarmentSizing()
+    # Area estimate at unit spacing, then choose the spacing that meets the target.
+    height = sz.neck_z - (sz.hip_z + style.hem_z_offset)
+    perim = np.pi * (sz.chest_half_depth + sz.chest_half_width + 2 * style.ease)
+    area = perim * height * (1 - style.front_gap / np.pi)
+    if style.sleeves:
+        r = 0.5 * (0.1 + sz.forearm_radius + style.cuff_ease + 0.02)
+        area += 2 * 2 * np.pi * r * style.sleeve_fraction * sz.arm_length
+    h = _spacing(area, target_triangles)
+    verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h)
+    n_torso = len(verts)
+    features: dict[str, Feature] = {}
+    regions: dict[str, np.ndarray] = {}
+    all_faces = [faces]
+    for hole, side, label in zip(holes, (1.0, -1.0), ("left", "right"), strict=False):
+        loop = _hole_loop(hole, idx)
+        features[f"{label}_armhole"] = Feature(f"{label}_armhole", "loop", loop)
+        if style.sleeves:
+            new, sf, cuff, sleeve_ids = _sleeve(verts, loop, side, sz, style, h)
+            verts = np.concatenate([verts, new])
+            all_faces.append(sf)
+            features[f"{label}_cuff"] = Feature(f"{label}_cuff", "loop", cuff)
+            regions[f"{label}_sleeve"] = sleeve_ids
+    faces = orient_faces(np.concatenate(all_faces))
+    faces = _outward(verts, faces, 0, verts[faces[0]].mean(axis=0) * np.array([1, 1, 0]))
+    V = len(verts)
+    masks = {}
+    torso_mask = np.zeros(V, dtype=bool)
+    torso_mask[:n_torso] = True
+    masks["torso"] = torso_mask
+    for name, ids in regions.items():
+        m = np.zeros(V, dtype=bool)
+        m[ids] = True
+        masks[name] = m
+    top = np.array([idx(i, n_z) for i in range(n_theta + 1)])
+    features["collar"] = Feature("collar", "loop", top, closed=False)
+    features["hem"] = Feature(
+        "hem", "loop", np.array([idx(i, 0) for i in range(n_theta + 1)]), closed=False
+    )
+    below = np.array([idx(i, n_z - 1) for i in range(n_theta + 1)])
+
+    def patch(lo: float, hi: float) -> np.ndarray:
+        sel = (theta >= lo) & (theta <= hi)
+        return np.concatenate([top[sel], below[sel]])
+
+    # Grips: shoulders from behind (an assistant), the back of the collar (self-dressing).
+    features["grip_left"] = Feature("grip_left", "patch", patch(np.pi / 2 + 0.35, np.pi / 2 + 0.85))
+    features["grip_right"] = Feature(
+        "grip_right", "patch", patch(1.5 * np.pi - 0.85, 1.5 * np.pi - 0.35)
+    )
+    features["grip_collar"] = Feature("grip_collar", "patch", patch(np.pi - 0.3, np.pi + 0.3))
+    features["front_left"] = Feature(
+        "front_left", "patch", np.array([idx(0, j) for j in range(n_z - 3, n_z + 1)])
+    )
+    features["front_right"] = Feature(
+        "front_right", "patch", np.array([idx(n_theta, j) for j in range(n_z - 3, n_z + 1)])
+    )
+    g = _compact(Garment(style.name, verts, faces, features, masks, style.material))
+    validate_mesh(g.vertices, g.faces, source=f"generated {style.name}")
+    return g
+
+
+def shorts(sizing: GarmentSizing | None = None, target_triangles: int = 2000) -> Garment:
+    """Shorts: a closed waist tube that splits into two leg tubes at the crotch.
+
+    The waist tube's bottom ring is divided into a front and a back half; each leg's top
+    ring is made of one half of the front, one half of the back and the shared crotch
+    seam, so every vertex is shared and the mesh is welded.
+    """
+    sz = sizing or GarmentSizing()
+    ease = 0.04
+    a, b = sz.chest_half_depth + ease, sz.hip_half_width + ease
+    z_waist, z_crotch = sz.waist_z, sz.crotch_z
+    leg_len = 0.6 * (sz.crotch_z - sz.knee_z)
+    r_leg = sz.thigh_radius + ease + 0.02
+    area = np.pi * (a + b) * (z_waist - z_crotch) + 2 * 2 * np.pi * r_leg * leg_len
+    h = _spacing(area, target_triangles)
+    # Waist ring count: a multiple of 4 so the crotch splits it evenly.
+    n = max(16, 4 * int(round(np.pi * (a + b) / h / 4)))
+    n_z = max(3, int(round((z_waist - z_crotch) / h)))
+    theta = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    verts = []
+    for j in range(n_z + 1):
+        z = z_waist - (z_waist - z_crotch) * j / n_z
+        verts.append(np.stack([a * np.cos(theta), b * np.sin(theta), np.full(n, z)], axis=1))
+    verts = np.concatenate(verts)
+    ring = lambda j: j * n + np.arange(n)  # noqa: E731
+    faces = []
+    for j in range(n_z):
+        A, B = ring(j), ring(j + 1)
+        for i in range(n):
+            i2 = (i + 1) % n
+            faces += [(A[i], B[i], B[i2]), (A[i], B[i2], A[i2])]
+    bottom = ring(n_z)
+    # Crotch seam: from front centre (theta=0) to back centre (theta=pi) through x.
+    front_i, back_i = 0, n // 2
+    n_seam = max(1, int(round(2 * a / h)) - 1)
+    seam_x = np.linspace(a, -a, n_seam + 2)[1:-1]
+    seam = np.stack([seam_x, np.zeros(n_seam), np.full(n_seam, z_crotch)], axis=1)
+    seam_ids = len(verts) + np.arange(n_seam)
+    verts = np.concatenate([verts, seam])
+    features: dict[str, Feature] = {}
+    masks: dict[str, np.ndarray] = {}
+    for label, side in (("left", 1), ("right", -1)):
+        # Left leg: theta in [0, pi] (y > 0); its top ring goes around the bottom half-ring
+        # and back along the seam.
+        if side == 1:
+            half = bottom[front_i : back_i + 1]
+            top_ring = np.concatenate([half, seam_ids[::-1]])
+        else:
+            half = np.concatenate([bottom[back_i:], bottom[:1]])
+            top_ring = np.concatenate([half, seam_ids])
+        m = len(top_ring)
+        pts = verts[top_ring]
+        c = np.array([0.0, side * sz.leg_y, z_crotch])
+        rel = pts - c
+        phi = np.arctan2(rel[:, 1], rel[:, 0])
+        n_rings = max(2, int(round(leg_len / h)))
+        start = len(verts)
+        new = []
+        for k in range(1, n_rings + 1):
+            t = k / n_rings
+            circle = c + np.stack([r_leg * np.cos(phi), r_leg * np.sin(phi), np.zeros(m)], 1)
+            circle[:, 2] -= leg_len * t
+            w = min(1.0, t / 0.3)
+            new.append((1 - w) * (pts - [0, 0, leg_len * t]) + w * circle)
+        verts = np.concatenate([verts] + new)
+        rings = [top_ring] + [start + k * m + np.arange(m) for k in range(n_rings)]
+        for k in range(n_rings):
+            A, B = rings[k], rings[k + 1]
+            for i in range(m):
+                i2 = (i + 1) % m
+                faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
+        features[f"{label}_leg_opening"] = Feature(f"{label}_leg_opening", "loop", rings[-1])
+        masks[f"{label}_leg"] = np.concatenate(rings[1:])
+    faces = orient_faces(np.array(faces))
+    faces = _outward(verts, faces, 0, np.array([1.0, 0.0, 0.0]))
+    V = len(verts)
+    region_masks = {}
+    for name, ids in masks.items():
+        mk = np.zeros(V, dtype=bool)
+        mk[ids] = True
+        region_masks[name] = mk
+    hips = np.zeros(V, dtype=bool)
+    hips[: (n_z + 1) * n] = True
+    hips[seam_ids] = True
+    region_masks["hips"] = hips
+    waist = ring(0)
+    features["waistband"] = Feature("waistband", "loop", waist)
+    sel_l = (theta > 0.2) & (theta < 1.2)
+    sel_r = (theta > 2 * np.pi - 1.2) & (theta < 2 * np.pi - 0.2)
+    features["grip_left"] = Feature(
+        "grip_left", "patch", np.concatenate([waist[sel_l], ring(1)[sel_l]])
+    )
+    features["grip_right"] = Feature(
+        "grip_right", "patch", np.concatenate([waist[sel_r], ring(1)[sel_r]])
+    )
+    g = Garment("shorts", verts, faces, features, region_masks, "denim")
+    validate_mesh(g.vertices, g.faces, source="generated shorts")
+    return g
+
+
+GARMENT_KINDS = ("robe", "jacket", "vest", "shorts")
+
+
+def make_garment(
+    kind: str,
+    sizing: GarmentSizing | None = None,
+    target_triangles: int = 2000,
+    material: str | None = None,
+) -> Garment:
+    """Generate a garment by kind name.
+
+    Raises:
+        KeyError: for an unknown kind, listing the known ones.
+    """
+    styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
+    if kind == "shorts":
+        g = shorts(sizing, target_triangles)
+    elif kind in styles:
+        g = torso_garment(styles[kind], sizing, target_triangles)
+    else:
+        raise KeyError(
+            f"unknown garment kind {kind!r}; expected one of: {', '.join(GARMENT_KINDS)}"
+        )
+    return replace(g, material=material) if material else g
