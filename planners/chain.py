@@ -27,7 +27,9 @@ import numpy as np
 from robots.kinematics import KinematicTree
 
 
-def as_indices(tree: KinematicTree, active: Sequence[int] | Sequence[str] | np.ndarray) -> np.ndarray:
+def as_indices(
+    tree: KinematicTree, active: Sequence[int] | Sequence[str] | np.ndarray
+) -> np.ndarray:
     """Joint indices from indices or joint names."""
     active = list(active)
     if active and isinstance(active[0], str):
@@ -79,7 +81,9 @@ class ActiveChain:
         self.sphere_link = tree.sphere_link
         self.sphere_local = tree.sphere_local
         self.sphere_radius = tree.sphere_radius
-        self.sphere_moves = self.moves[self.sphere_link] if len(self.sphere_link) else np.zeros(0, bool)
+        self.sphere_moves = (
+            self.moves[self.sphere_link] if len(self.sphere_link) else np.zeros(0, bool)
+        )
         c = np.einsum("mij,mj->mi", self.static_T[self.sphere_link, :3, :3], self.sphere_local)
         self.static_centers = c + self.static_T[self.sphere_link, :3, 3]
 

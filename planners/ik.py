@@ -281,7 +281,9 @@ class CollisionFreeIK:
             )
             ok = False
         q = chain.full(np.clip(x, lb, ub))
-        return IKResult(q, bool(ok), float(pos_err), float(info["penetration"]), iterations, message)
+        return IKResult(
+            q, bool(ok), float(pos_err), float(info["penetration"]), iterations, message
+        )
 
 
 def solve_ik(

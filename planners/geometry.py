@@ -1,0 +1,99 @@
+"""Pure geometry for the alignment success test (paper section 5.1, last paragraph).
+
+"We first find a plane that best fits the cloth feature. We then project the feature
+vertices onto this plane. If the line segment linking the parent joint of the end effector
+to its center intersects the plane within the polygon formed by the projected feature, the
+alignment has succeeded."
+
+API (arrays in, arrays or bools out):
+    fit_plane(points) -> (centroid (3,), unit normal (3,))           # SVD best fit
+    plane_basis(normal) -> (u (3,), v (3,))                           # orthonormal in-plane axes
+    project_to_plane(points, origin, normal) -> (k, 2)                # 2D coordinates
+    point_in_polygon(point (2,), polygon (k, 2)) -> bool              # even-odd, concave ok
+    segment_plane_intersection(a, b, origin, normal) -> (3,) | None
+    segment_crosses_loop(a, b, loop_points) -> bool                   # the success test
+
+Example:
+    >>> import numpy as np
+    >>> t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    >>> loop = np.stack([0.1 * np.cos(t), 0.1 * np.sin(t), np.zeros_like(t)], axis=1)
+    >>> segment_crosses_loop([0, 0, -0.1], [0, 0, 0.1], loop)
+    True
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def fit_plane(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Least-squares plane through ``points`` (k, 3), k >= 3: (centroid, unit normal).
+
+    The normal is the singular vector of the centred points with the smallest singular
+    value; its sign is arbitrary.
+    """
+    P = np.asarray(points, dtype=float).reshape(-1, 3)
+    if len(P) < 3:
+        raise ValueError(f"a plane needs at least 3 points, got {len(P)}")
+    centroid = P.mean(axis=0)
+    _, _, vt = np.linalg.svd(P - centroid, full_matrices=False)
+    return centroid, vt[2] / np.linalg.norm(vt[2])
+
+
+def plane_basis(normal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two unit vectors spanning the plane with ``normal`` (u x v = normal)."""
+    n = np.asarray(normal, dtype=float)
+    n = n / np.linalg.norm(n)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    u = np.cross(n, helper)
+    u /= np.linalg.norm(u)
+    return u, np.cross(n, u)
+
+
+def project_to_plane(points: np.ndarray, origin: np.ndarray, normal: np.ndarray) -> np.ndarray:
+    """2D coordinates (k, 2) of ``points`` projected onto the plane (origin, normal)."""
+    u, v = plane_basis(normal)
+    d = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(origin, dtype=float)
+    return np.stack([d @ u, d @ v], axis=1)
+
+
+def point_in_polygon(point: np.ndarray, polygon: np.ndarray) -> bool:
+    """Whether 2D ``point`` lies inside the closed ``polygon`` (k, 2) (even-odd rule).
+
+    Works for concave and self-touching loops; points exactly on an edge may go either way.
+    """
+    x, y = float(point[0]), float(point[1])
+    P = np.asarray(polygon, dtype=float).reshape(-1, 2)
+    xi, yi = P[:, 0], P[:, 1]
+    xj, yj = np.roll(xi, 1), np.roll(yi, 1)
+    straddles = (yi > y) != (yj > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x_cross = xi + (y - yi) * (xj - xi) / (yj - yi)
+    return bool(np.count_nonzero(straddles & (x < x_cross)) % 2 == 1)
+
+
+def segment_plane_intersection(
+    a: np.ndarray, b: np.ndarray, origin: np.ndarray, normal: np.ndarray, eps: float = 1e-12
+) -> np.ndarray | None:
+    """Where segment a-b meets the plane, or None (no crossing, or parallel to it)."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    n = np.asarray(normal, dtype=float)
+    da = float((a - origin) @ n)
+    db = float((b - origin) @ n)
+    if abs(da - db) < eps or da * db > 0.0:
+        return None
+    s = da / (da - db)
+    return a + s * (b - a)
+
+
+def segment_crosses_loop(a: np.ndarray, b: np.ndarray, loop_points: np.ndarray) -> bool:
+    """The alignment success test: segment a-b (parent joint -> end-effector centre)
+    crosses the best-fit plane of ``loop_points`` (k, 3, in loop order) inside the polygon
+    of the projected loop.
+    """
+    origin, normal = fit_plane(loop_points)
+    hit = segment_plane_intersection(a, b, origin, normal)
+    if hit is None:
+        return False
+    polygon = project_to_plane(loop_points, origin, normal)
+    return point_in_polygon(project_to_plane(hit, origin, normal)[0], polygon)
