@@ -1,0 +1,204 @@
+"""``assistdress hw ...``: rehearse a trajectory on emulated controllers, or play it for real.
+
+Wire into a CLI with :func:`add_hw_commands`; ``python -m hw ...`` works on its own.
+
+- ``hw dry-run TRAJECTORY --robot ur5e|open-manipulator-x [--out DIR]`` starts the matching
+  emulator, plays through the real vendor SDK at the real rate, prints a report table and
+  writes ``report.json`` and ``tracking.png``.
+- ``hw play TRAJECTORY --robot R (--host H | --port DEV) --i-understand-this-moves-a-real-robot``
+  refuses to start without the confirmation flag.
+- ``hw example-trajectory --robot R OUT`` writes a small demonstration trajectory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+CONFIRM_FLAG = "--i-understand-this-moves-a-real-robot"
+ROBOTS = ("ur5e", "open-manipulator-x")
+EXIT_COMPLETED, EXIT_STOPPED, EXIT_REFUSED = 0, 1, 2
+
+
+def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    """Add the ``hw`` command (with ``dry-run``, ``play``, ``example-trajectory``).
+
+    Each leaf parser sets ``func``: call ``args.func(args)``; it returns an exit code.
+    """
+    hw = subparsers.add_parser("hw", help="run trajectories on (emulated) robot hardware")
+    sub = hw.add_subparsers(dest="hw_command", required=True)
+
+    def common(p: argparse.ArgumentParser) -> None:
+        p.add_argument("trajectory", help="assistdress.trajectory/1 JSON file")
+        p.add_argument("--robot", choices=ROBOTS, required=True)
+        p.add_argument("--tool-speed-max", type=float, default=0.25, metavar="M_S",
+                       help="tool-speed cap near the person (default 0.25 m/s)")
+        p.add_argument("--force-limit", type=float, default=25.0, metavar="N",
+                       help="tool-force stop limit (default 25 N, must stay below 35 N)")
+        p.add_argument("--tracking-tolerance", type=float, default=0.08, metavar="RAD",
+                       help="largest |commanded - measured| per joint (default 0.08 rad)")
+        p.add_argument("--out", default=None, metavar="DIR",
+                       help="folder for report.json and tracking.png")
+
+    dry = sub.add_parser("dry-run", help="play on an emulated controller through the real SDK")
+    common(dry)
+    dry.set_defaults(func=run_dry_run)
+
+    play = sub.add_parser("play", help="play on a REAL robot (needs the confirmation flag)")
+    common(play)
+    where = play.add_mutually_exclusive_group(required=True)
+    where.add_argument("--host", help="UR controller address")
+    where.add_argument("--port", help="Dynamixel serial device, e.g. /dev/ttyUSB0")
+    play.add_argument("--baudrate", type=int, default=1_000_000)
+    play.add_argument(CONFIRM_FLAG, dest="confirmed", action="store_true",
+                      help="required: you checked the workspace and a person can reach the stop")
+    play.set_defaults(func=run_play)
+
+    ex = sub.add_parser("example-trajectory", help="write a small demonstration trajectory")
+    ex.add_argument("out", help="output JSON file")
+    ex.add_argument("--robot", choices=ROBOTS, required=True)
+    ex.set_defaults(func=run_example)
+    return hw
+
+
+def _setup(args: argparse.Namespace):
+    from robots import get_robot
+
+    from hw.monitor import MonitorConfig, RunMonitor
+    from hw.safety import CartesianLimits, SafetyEnvelope
+    from hw.trajectory import Trajectory
+
+    model = get_robot(args.robot)
+    traj = Trajectory.load(args.trajectory, model)
+    envelope = SafetyEnvelope.from_model(
+        model, cartesian=CartesianLimits(tool_speed_max_m_s=args.tool_speed_max)
+    )
+    monitor = RunMonitor(
+        MonitorConfig(force_limit_n=args.force_limit, tracking_tolerance_rad=args.tracking_tolerance),
+        joint_names=model.joint_names,
+    )
+    return model, traj, envelope, monitor
+
+
+def _finish(report, args: argparse.Namespace, mode: str) -> int:
+    from hw.report import format_table, write_report
+
+    print(format_table(report))
+    out = args.out or str(Path("runs") / f"hw-{mode}-{time.strftime('%Y%m%d-%H%M%S')}")
+    paths = write_report(report, out, extra={"mode": mode, "trajectory": args.trajectory})
+    print(f"wrote {paths['json']} and {paths['plot']}")
+    return EXIT_COMPLETED if report.completed else EXIT_STOPPED
+
+
+def _refuse(message: str) -> int:
+    print(f"refused: {message}", file=sys.stderr)
+    return EXIT_REFUSED
+
+
+def run_dry_run(args: argparse.Namespace) -> int:
+    """Handler of ``hw dry-run``."""
+    from hw.play import PlayRefused, play
+    from hw.safety import SafetyViolation, check_trajectory
+    from hw.trajectory import TrajectoryError
+
+    try:
+        model, traj, envelope, monitor = _setup(args)
+        check_trajectory(traj, envelope)
+    except (TrajectoryError, SafetyViolation) as exc:
+        return _refuse(str(exc))
+    q0 = traj.positions[0]
+    try:
+        if args.robot == "ur5e":
+            from hw.drivers.ur import URDriver
+            from hw.emulators.fake_ur import FakeUR
+
+            with FakeUR(q0) as _fake:
+                driver = URDriver("127.0.0.1", model.joint_names)
+                try:
+                    driver.connect(5.0)
+                    report = play(traj, driver, monitor, envelope)
+                finally:
+                    driver.close()
+        else:
+            from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
+            from hw.emulators.dynamixel_chain import DynamixelChain
+
+            joints = joints_for_model(model)
+            ticks = {j.servo_id: j.to_ticks(v) for j, v in zip(joints, q0, strict=True)}
+            with DynamixelChain(model.servo_ids, baudrate=1_000_000, initial_ticks=ticks) as chain:
+                driver = DynamixelDriver(
+                    chain.port, joints, model.joint_names, baudrate=1_000_000,
+                    rate_hz=model.controller_rate_hz, max_velocity=model.max_velocity,
+                    max_acceleration=model.max_acceleration,
+                )
+                try:
+                    driver.connect(2.0)
+                    report = play(traj, driver, monitor, envelope)
+                finally:
+                    driver.close()
+    except (SafetyViolation, PlayRefused) as exc:
+        return _refuse(str(exc))
+    return _finish(report, args, "dry-run")
+
+
+def run_play(args: argparse.Namespace) -> int:
+    """Handler of ``hw play``: nothing connects without the confirmation flag."""
+    if not args.confirmed:
+        return _refuse(
+            f"this moves a real robot next to a person; rehearse with 'hw dry-run' first, then "
+            f"add {CONFIRM_FLAG}"
+        )
+    from hw.play import PlayRefused, play
+    from hw.safety import SafetyViolation, check_trajectory
+    from hw.trajectory import TrajectoryError
+
+    try:
+        model, traj, envelope, monitor = _setup(args)
+        check_trajectory(traj, envelope)
+    except (TrajectoryError, SafetyViolation) as exc:
+        return _refuse(str(exc))
+    if args.robot == "ur5e":
+        if not args.host:
+            return _refuse("--robot ur5e needs --host")
+        from hw.drivers.ur import URDriver
+
+        driver = URDriver(args.host, model.joint_names)
+    else:
+        if not args.port:
+            return _refuse(f"--robot {args.robot} needs --port")
+        from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
+
+        driver = DynamixelDriver(
+            args.port, joints_for_model(model), model.joint_names, baudrate=args.baudrate,
+            rate_hz=model.controller_rate_hz, max_velocity=model.max_velocity,
+            max_acceleration=model.max_acceleration,
+        )
+    try:
+        driver.connect(5.0)
+        report = play(traj, driver, monitor, envelope)
+    except (SafetyViolation, PlayRefused) as exc:
+        return _refuse(str(exc))
+    finally:
+        driver.close()
+    return _finish(report, args, "play")
+
+
+def run_example(args: argparse.Namespace) -> int:
+    """Handler of ``hw example-trajectory``."""
+    from robots import get_robot
+
+    from hw.samples import demo_trajectory
+
+    demo_trajectory(get_robot(args.robot)).save(args.out)
+    print(f"wrote {args.out}")
+    return EXIT_COMPLETED
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m hw ARGS`` is ``assistdress hw ARGS``."""
+    parser = argparse.ArgumentParser(prog="python -m hw")
+    add_hw_commands(parser.add_subparsers(dest="command", required=True))
+    args = parser.parse_args(["hw", *(sys.argv[1:] if argv is None else argv)])
+    return args.func(args)
