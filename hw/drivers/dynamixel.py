@@ -3,7 +3,9 @@
 Each cycle: one sync read of Realtime Tick..Present Position (addresses 120-135) and one of
 Hardware Error Status (70); targets go out as one sync write of Goal Position (116). The
 servos run in position mode with a profile velocity and acceleration from the robot model,
-and the bus watchdog (98) makes every servo stop by itself if the host stops talking.
+and the bus watchdog (98), armed with the first target, makes every servo stop by itself
+if the host stops talking. One lost reply in a row is tolerated (the stale reading is
+returned and the monitor's freshness check keeps counting); two raise.
 """
 
 from __future__ import annotations
@@ -152,6 +154,9 @@ class DynamixelDriver(ArmDriver):
         self._last_tick: int | None = None
         self._watchdog_write = None
         self._watchdog_armed = False
+        self._read_failures = 0
+        self._last_state: ArmState | None = None
+        self.tolerated_read_failures = 1
 
     @property
     def rate_hz(self) -> float:
@@ -244,6 +249,8 @@ class DynamixelDriver(ArmDriver):
 
         comm = self._error_read.txRxPacket()
         if comm != COMM_SUCCESS:
+            comm = self._error_read.txRxPacket()  # one retry, as for the state read
+        if comm != COMM_SUCCESS:
             return [f"hardware error read failed: {self._packet.getTxRxResult(comm)}"]
         out = []
         for j in self.joints:
@@ -278,7 +285,16 @@ class DynamixelDriver(ArmDriver):
         comm = self._sync_read.txRxPacket()
         received = time.monotonic()
         if comm != COMM_SUCCESS:
-            raise DriverError(f"sync read failed: {self._packet.getTxRxResult(comm)}")
+            self._read_failures += 1
+            if self._read_failures > self.tolerated_read_failures or self._last_state is None:
+                raise DriverError(
+                    f"sync read failed {self._read_failures} time(s) in a row: "
+                    f"{self._packet.getTxRxResult(comm)}"
+                )
+            # One lost reply on a noisy bus is tolerated: the same (stale) reading comes
+            # back, and the monitor's freshness check still counts the time it stands still.
+            return self._last_state
+        self._read_failures = 0
         q = np.zeros(len(self.joints))
         ticks = []
         for k, j in enumerate(self.joints):
@@ -288,7 +304,7 @@ class DynamixelDriver(ArmDriver):
             q[k] = j.to_radians(raw)
             ticks.append(self._sync_read.getData(j.servo_id, ADDR_REALTIME_TICK, 2))
         faults = tuple(self._read_errors())
-        return ArmState(
+        self._last_state = ArmState(
             q=q,
             timestamp_s=self._unwrap_tick(ticks[0]),
             received_s=received,
@@ -297,6 +313,7 @@ class DynamixelDriver(ArmDriver):
             faults=faults,
             tool_force_n=None,
         )
+        return self._last_state
 
     def _unwrap_tick(self, tick_ms: int) -> float:
         """Realtime Tick counts ms modulo 32768; unwrap it into a monotonic clock."""
