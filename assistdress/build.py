@@ -1,0 +1,255 @@
+"""From a parsed :class:`~assistdress.scenario.Scenario` to models, a world and a context.
+
+Name checks that need the models (joint names in keyframes, effectors, features) happen
+here, before anything is simulated, and raise :class:`ScenarioError` naming the file and
+key.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from assistdress.scenario import Scenario, ScenarioError
+from humans import BodyShape, Human, ReferenceMotion, keyframes_from_tables
+from planners.context import Actor, DressingContext, Effector
+from robots import get_robot
+from robots.kinematics import rot_axis, transform
+from sim.garment import Garment, load_garment
+from sim.garments import GarmentSizing, make_garment
+from sim.materials import Material, get_material
+
+Z = np.array([0.0, 0.0, 1.0])
+
+
+@dataclass
+class Models:
+    """The scenario's models before any simulator exists."""
+
+    human: Human
+    human_q0: np.ndarray
+    human_motion: ReferenceMotion | None
+    assistant: object | None  # Human or RobotModel
+    assistant_q0: np.ndarray | None
+    assistant_base: np.ndarray | None
+    assistant_motion: ReferenceMotion | None
+    garment: Garment  # placed in the world
+    material: Material
+
+
+def _err(sc: Scenario, key: str, msg: str) -> ScenarioError:
+    return ScenarioError(f"{sc.path.name}: {key}: {msg}")
+
+
+def _motion(sc: Scenario, where: str, tree, base, spec) -> ReferenceMotion | None:
+    if not spec.keyframes:
+        return None
+    tables = [
+        {"time_s": k.time_s, "joints_deg": dict(k.joints_deg), "joints_m": dict(k.joints_m)}
+        for k in spec.keyframes
+    ]
+    try:
+        frames = keyframes_from_tables(tables, tree, source=f"{sc.path.name}: [{where}]")
+    except KeyError as exc:
+        raise ScenarioError(exc.args[0]) from None
+    except ValueError as exc:
+        raise ScenarioError(str(exc)) from None
+    return ReferenceMotion(tree, base, frames)
+
+
+def human_start_pose(human: Human, spec) -> np.ndarray:
+    x, y = spec.position
+    yaw = np.radians(spec.yaw_deg)
+    if spec.pose == "sitting":
+        return human.sitting(spec.seat_height_m, x, y, yaw)
+    return human.standing(x, y, yaw)
+
+
+def build_models(sc: Scenario) -> Models:
+    """Human, assistant, motions and the placed garment for ``sc``.
+
+    Raises:
+        ScenarioError: for names the models do not know.
+    """
+    human = Human(BodyShape(sc.human.height_m, sc.human.mass_kg))
+    q0 = human_start_pose(human, sc.human)
+    human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion)
+
+    assistant = assistant_q0 = assistant_base = assistant_motion = None
+    a = sc.assistant
+    if a.kind == "human":
+        assistant = Human(BodyShape(a.height_m, a.mass_kg))
+        assistant_q0 = assistant.standing(a.position[0], a.position[1], np.radians(a.yaw_deg))
+        assistant_base = np.eye(4)
+        assistant_motion = _motion(sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion)
+    elif a.kind == "robot":
+        try:
+            assistant = get_robot(a.robot)
+        except KeyError as exc:
+            raise _err(sc, "[assistant].robot", exc.args[0]) from None
+        assistant_q0 = assistant.home.copy()
+        if a.home_deg is not None:
+            if len(a.home_deg) != assistant.n:
+                raise _err(sc, "[assistant].home_deg", f"expected {assistant.n} angles for {a.robot}, got {len(a.home_deg)}")
+            assistant_q0 = np.radians(np.array(a.home_deg))
+        assistant_base = transform(rot_axis(Z, np.radians(a.yaw_deg)), a.position)
+        assistant_motion = _motion(sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion)
+    elif sc.assistant_motion.keyframes:
+        raise _err(sc, "[assistant.motion]", "there is no assistant (kind = 'none')")
+
+    garment = _garment(sc, human)
+    if a.start_reach:
+        assistant_q0 = _reach_start(sc, assistant, assistant_q0, assistant_base, garment)
+        if assistant_motion is not None:
+            assistant_motion = _motion(sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion)
+    try:
+        material = get_material(sc.garment.material or garment.material)
+    except KeyError as exc:
+        raise _err(sc, "[garment].material", exc.args[0]) from None
+    models = Models(human, q0, human_motion, assistant, assistant_q0, assistant_base,
+                    assistant_motion, garment, material)
+    _check_actions(sc, models)
+    return models
+
+
+def _reach_start(sc: Scenario, model, q0, base, garment: Garment) -> np.ndarray:
+    """The assistant's start pose: each named effector just outside its feature (IK)."""
+    from planners.ik import CollisionFreeIK, PositionTarget
+
+    effs = effectors_for(model)
+    targets = []
+    active: list[str] = []
+    for eff_name, feature in sc.assistant.start_reach:
+        key = f"[assistant].start_reach.{eff_name}"
+        if eff_name not in effs:
+            raise _err(sc, key, f"expected one of: {', '.join(effs)}")
+        if feature not in garment.features:
+            raise _err(sc, key, f"garment {garment.name!r} has no feature {feature!r}; expected one of: {', '.join(sorted(garment.features))}")
+        e = effs[eff_name]
+        spot = garment.vertices[garment.features[feature].vertices].mean(axis=0)
+        base_xy = base[:3, 3] if not isinstance(model, Human) else q0[:3]
+        toward = base_xy - spot
+        toward[2] = 0.0
+        spot = spot + 0.03 * toward / max(np.linalg.norm(toward), 1e-9)
+        targets.append(PositionTarget(e.link, e.center, spot))
+        if isinstance(model, Human):
+            side = eff_name[0]
+            active += [n for n in model.tree.joint_names if n.startswith(f"{side}_") and
+                       any(k in n for k in ("clavicle", "shoulder", "elbow", "forearm", "wrist"))]
+        else:
+            active = list(model.tree.joint_names)
+    if isinstance(model, Human):
+        active += ["spine_flexion", "spine_twist"]
+        pairs = model.collision_pairs
+    else:
+        pairs = model.tree.collision_pairs(model.home)
+    ik = CollisionFreeIK(model.tree, pairs, base=base)
+    res = ik.solve(q0, sorted(set(active), key=model.tree.index), targets)
+    if not res.success and res.position_error > 0.02:
+        raise _err(sc, "[assistant].start_reach", f"the assistant cannot reach the garment from its position ({res.message}; {100 * res.position_error:.0f} cm short)")
+    return res.q
+
+
+def _garment(sc: Scenario, human: Human) -> Garment:
+    g = sc.garment
+    if g.file is not None:
+        try:
+            garment = load_garment(g.file)
+        except (ValueError, OSError) as exc:
+            raise _err(sc, "[garment].file", str(exc)) from None
+    else:
+        garment = make_garment(g.kind, GarmentSizing.for_human(human), g.triangles)
+    yaw = np.radians(sc.human.yaw_deg + g.yaw_deg)
+    R = rot_axis(Z, yaw)
+    x, y = sc.human.position
+    offset = rot_axis(Z, np.radians(sc.human.yaw_deg)) @ np.array(g.offset)
+    return garment.transformed(R, np.array([x, y, 0.0]) + offset)
+
+
+def effectors_for(model) -> dict[str, Effector]:
+    if isinstance(model, Human):
+        out = {}
+        for name in ("l_hand", "r_hand", "l_foot", "r_foot", "head"):
+            e = model.end_effector(name)
+            out[name] = Effector(name, e.link, e.center, e.tip, e.parent_joint_link)
+        return out
+    center = model.tool_offset[:3, 3]
+    tip = center + model.tool_offset[:3, 2] * 0.02
+    return {"tool": Effector("tool", model.tool_link, center, tip, model.tool_link)}
+
+
+def _check_actions(sc: Scenario, m: Models) -> None:
+    actors = {"human": m.human}
+    if m.assistant is not None:
+        actors["assistant"] = m.assistant
+    for act in sc.actions:
+        where = f"actions[{act.index}] ({act.type})"
+        names = act.get("actors") or ([act.get("actor")] if act.get("actor") else [])
+        for n in names:
+            if n not in actors:
+                raise _err(sc, f"{where}.actor", f"no actor {n!r}; expected one of: {', '.join(actors)}")
+        eff = act.get("effector")
+        if eff is not None:
+            known = effectors_for(actors[act.get("actor", "human")])
+            if eff not in known:
+                raise _err(sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}")
+        feat = act.get("feature")
+        if feat is not None and feat not in m.garment.features:
+            raise _err(sc, f"{where}.feature", f"garment {m.garment.name!r} has no feature {feat!r}; expected one of: {', '.join(sorted(m.garment.features))}")
+        side = act.get("side")
+        if side is not None and side not in m.garment.regions:
+            raise _err(sc, f"{where}.side", f"garment {m.garment.name!r} has no region {side!r}; expected one of: {', '.join(sorted(m.garment.regions))}")
+        for body in act.get("along") or ():
+            if body not in set(m.human.tree.bodies):
+                raise _err(sc, f"{where}.along", f"unknown body segment {body!r}; expected one of: {', '.join(sorted(set(m.human.tree.bodies)))}")
+        anchor = act.get("anchor")
+        if anchor is not None and anchor not in set(m.human.tree.bodies):
+            raise _err(sc, f"{where}.anchor", f"unknown body segment {anchor!r}")
+        if act.type == "track" and not act.get("actors"):
+            if m.human_motion is None and m.assistant_motion is None:
+                raise _err(sc, where, "track needs a reference motion ([motion] keyframes)")
+
+
+def capsule_specs(tree):
+    """Simulator capsule specs (link index, ends, radius) for every link and the base."""
+    from sim.world import CapsuleSpec
+
+    specs = [CapsuleSpec(-1, c.a, c.b, c.radius) for c in tree.base_capsules]
+    for k, link in enumerate(tree.links):
+        specs += [CapsuleSpec(k, c.a, c.b, c.radius) for c in link.capsules]
+    return specs
+
+
+def build_context(sc: Scenario, models: Models, world, control_dt: float) -> DressingContext:
+    """Load the bodies and the cloth into ``world`` and return the actions' context."""
+    h = models.human
+    body = world.add_kinematic("human", h.urdf("human"), capsule_specs(h.tree))
+    body.set_state(models.human_q0)
+    actors = {
+        "human": Actor("human", h.tree, body, np.eye(4), models.human_q0.copy(),
+                       models.human_motion, 0.0, effectors_for(h), h.collision_pairs, h)
+    }
+    if models.assistant is not None:
+        a = models.assistant
+        if isinstance(a, Human):
+            abody = world.add_kinematic("assistant", a.urdf("assistant", (0.55, 0.62, 0.8, 1.0)), capsule_specs(a.tree))
+            pairs = a.collision_pairs
+        else:
+            pos = models.assistant_base[:3, 3]
+            abody = world.add_kinematic("assistant", a.urdf, capsule_specs(a.tree), tuple(pos), np.radians(sc.assistant.yaw_deg))
+            pairs = a.tree.collision_pairs(a.home)
+        abody.set_state(models.assistant_q0)
+        actors["assistant"] = Actor("assistant", a.tree, abody, models.assistant_base,
+                                    models.assistant_q0.copy(), models.assistant_motion, 0.0,
+                                    effectors_for(a), pairs, a)
+    if sc.human.pose == "sitting":
+        # A stool under the thighs, its top 1 cm below them so that cloth can slip between.
+        x, y = sc.human.position
+        yaw = np.radians(sc.human.yaw_deg)
+        top = sc.human.seat_height_m - 0.01
+        cx, cy = x + 0.12 * np.cos(yaw), y + 0.12 * np.sin(yaw)
+        world.add_box("stool", (0.16, 0.16, top / 2), (cx, cy, top / 2))
+    world.add_floor()
+    world.add_cloth(models.garment, models.material)
+    return DressingContext(world, models.garment, actors, control_dt, np.random.default_rng(sc.seed))

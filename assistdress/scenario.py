@@ -1,0 +1,400 @@
+"""Scenario files: a TOML description of one dressing, parsed once into frozen dataclasses.
+
+Every error names the file, the key and what was expected, e.g.::
+
+    robe.toml: [garment].triangles: expected an integer within 50..200000, got 'many'
+
+The format is documented in ``docs/scenarios.md``; shipped scenarios live in
+``assistdress/scenarios/``.
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+SHIPPED = resources.files("assistdress") / "scenarios"
+
+ACTION_KEYS: dict[str, dict[str, tuple]] = {
+    # type -> key -> (python types, required, default)
+    "grip": {"actor": (str, False, "human"), "effector": (str, True, None), "feature": (str, True, None)},
+    "release": {"actor": (str, False, "human"), "effector": (str, True, None)},
+    "track": {"duration_s": ((int, float), True, None), "actors": (list, False, None)},
+    "idle": {"duration_s": ((int, float), True, None)},
+    "align": {
+        "actor": (str, False, "human"),
+        "effector": (str, True, None),
+        "feature": (str, True, None),
+        "side": (str, False, None),
+        "time_limit_s": ((int, float), False, 6.0),
+        "step_size_m": ((int, float), False, 0.01),
+        "feedback": (bool, False, True),
+    },
+    "drag": {
+        "actor": (str, False, "human"),
+        "effector": (str, True, None),
+        "along": (list, True, None),
+        "offset_m": ((int, float), False, 0.06),
+        "duration_s": ((int, float), False, 2.0),
+    },
+    "stretch": {
+        "actor": (str, False, "human"),
+        "effector": (str, True, None),
+        "anchor": (str, True, None),
+        "duration_s": ((int, float), False, 1.5),
+    },
+}
+ACTION_TYPES = tuple(ACTION_KEYS)
+
+
+class ScenarioError(ValueError):
+    """A scenario file that cannot be used, with file, key and expectation."""
+
+
+class _Table:
+    """Reads one TOML table, remembering which keys were used to catch unknown ones."""
+
+    def __init__(self, data: Any, where: str, file: str) -> None:
+        if not isinstance(data, dict):
+            raise ScenarioError(f"{file}: {where}: expected a table, got {type(data).__name__}")
+        self.data, self.where, self.file = data, where, file
+        self.used: set[str] = set()
+
+    def err(self, key: str, expected: str, got: Any = ...) -> ScenarioError:
+        tail = "" if got is ... else f", got {got!r}"
+        return ScenarioError(f"{self.file}: {self.where}.{key}: expected {expected}{tail}")
+
+    def get(self, key: str, types, default=None, required: bool = False, expected: str = ""):
+        self.used.add(key)
+        if key not in self.data:
+            if required:
+                raise ScenarioError(f"{self.file}: {self.where}: missing key {key!r} ({expected})")
+            return default
+        value = self.data[key]
+        if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
+            raise self.err(key, expected or _type_name(types), value)
+        if not isinstance(value, types):
+            raise self.err(key, expected or _type_name(types), value)
+        return value
+
+    def number(self, key: str, default: float | None, lo: float, hi: float, required=False) -> float:
+        expected = f"a number within {lo:g}..{hi:g}"
+        v = self.get(key, (int, float), default, required, expected)
+        if v is None:
+            return None
+        if not lo <= v <= hi:
+            raise self.err(key, expected, v)
+        return float(v)
+
+    def vector(self, key: str, n: int, default) -> tuple[float, ...]:
+        v = self.get(key, list, default, expected=f"a list of {n} numbers")
+        if len(v) != n or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+            raise self.err(key, f"a list of {n} numbers", v)
+        return tuple(float(x) for x in v)
+
+    def choice(self, key: str, options: tuple[str, ...], default: str | None) -> str:
+        expected = "one of " + ", ".join(repr(o) for o in options)
+        v = self.get(key, str, default, default is None, expected)
+        if v not in options:
+            raise self.err(key, expected, v)
+        return v
+
+    def table(self, key: str) -> _Table:
+        self.used.add(key)
+        return _Table(self.data.get(key, {}), f"{self.where}.{key}" if self.where != "" else key, self.file)
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise ScenarioError(
+                f"{self.file}: {self.where}: unknown key(s) {', '.join(map(repr, unknown))}; "
+                f"expected: {', '.join(sorted(self.used))}"
+            )
+
+
+def _type_name(types) -> str:
+    types = types if isinstance(types, tuple) else (types,)
+    names = {int: "an integer", float: "a number", str: "a string", list: "a list", bool: "true or false", dict: "a table"}
+    return " or ".join(names.get(t, t.__name__) for t in types)
+
+
+@dataclass(frozen=True)
+class HumanSpec:
+    height_m: float = 1.75
+    mass_kg: float = 70.0
+    pose: str = "standing"
+    position: tuple[float, float] = (0.0, 0.0)
+    yaw_deg: float = 0.0
+    seat_height_m: float = 0.45
+
+
+@dataclass(frozen=True)
+class GarmentSpec:
+    kind: str | None = "robe"
+    file: Path | None = None
+    triangles: int = 2000
+    material: str | None = None
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_deg: float = 0.0
+
+
+@dataclass(frozen=True)
+class AssistantSpec:
+    kind: str = "none"  # none | human | robot
+    robot: str | None = None
+    position: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    yaw_deg: float = 0.0
+    height_m: float = 1.75
+    mass_kg: float = 70.0
+    home_deg: tuple[float, ...] | None = None
+    start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
+
+
+@dataclass(frozen=True)
+class KeyframeSpec:
+    time_s: float
+    joints_deg: tuple[tuple[str, float], ...] = ()
+    joints_m: tuple[tuple[str, float], ...] = ()
+
+
+@dataclass(frozen=True)
+class MotionSpec:
+    keyframes: tuple[KeyframeSpec, ...] = ()
+
+
+@dataclass(frozen=True)
+class ActionSpec:
+    """One action of the queue (paper Table 1); ``params`` holds its type's keys."""
+
+    type: str
+    params: tuple[tuple[str, Any], ...]
+    index: int
+
+    def get(self, key: str, default=None):
+        return dict(self.params).get(key, default)
+
+    def __str__(self) -> str:
+        shown = ", ".join(f"{k}={v}" for k, v in self.params if v is not None)
+        return f"{self.type}({shown})"
+
+
+@dataclass(frozen=True)
+class SimSpec:
+    time_step_s: float | None = None  # None: follow the cloth's stable step
+    control_rate_hz: float = 60.0
+    frame_rate_hz: float = 30.0
+    video: bool = True
+    camera_yaw_deg: float = 50.0
+    camera_pitch_deg: float = -12.0
+    camera_distance_m: float = 2.8
+    camera_target: tuple[float, float, float] = (0.0, 0.0, 1.05)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    path: Path
+    description: str = ""
+    seed: int = 0
+    human: HumanSpec = field(default_factory=HumanSpec)
+    garment: GarmentSpec = field(default_factory=GarmentSpec)
+    assistant: AssistantSpec = field(default_factory=AssistantSpec)
+    human_motion: MotionSpec = field(default_factory=MotionSpec)
+    assistant_motion: MotionSpec = field(default_factory=MotionSpec)
+    actions: tuple[ActionSpec, ...] = ()
+    sim: SimSpec = field(default_factory=SimSpec)
+
+
+def _motion(t: _Table) -> MotionSpec:
+    frames = t.get("keyframes", list, [], expected="a list of keyframe tables")
+    out = []
+    last = -1.0
+    for i, kf in enumerate(frames):
+        k = _Table(kf, f"{t.where}.keyframes[{i}]", t.file)
+        time_s = k.number("time_s", None, 0.0, 3600.0, required=True)
+        if time_s <= last:
+            raise k.err("time_s", f"a time after the previous keyframe's {last:g} s", time_s)
+        last = time_s
+        deg = k.get("joints_deg", dict, {})
+        m = k.get("joints_m", dict, {})
+        for name, v in {**deg, **m}.items():
+            if not isinstance(v, int | float) or isinstance(v, bool):
+                raise k.err(f"joints.{name}", "a number", v)
+        k.done()
+        out.append(KeyframeSpec(time_s, tuple((n, float(v)) for n, v in deg.items()), tuple((n, float(v)) for n, v in m.items())))
+    t.done()
+    return MotionSpec(tuple(out))
+
+
+def _reach(t: _Table) -> tuple[tuple[str, str], ...]:
+    reach = t.get("start_reach", dict, {}, expected="a table of effector = feature names")
+    for k, v in reach.items():
+        if not isinstance(v, str):
+            raise t.err(f"start_reach.{k}", "a garment feature name", v)
+    return tuple(reach.items())
+
+
+def _action(data: Any, i: int, file: str) -> ActionSpec:
+    t = _Table(data, f"actions[{i}]", file)
+    kind = t.choice("type", ACTION_TYPES, None)
+    params = []
+    for key, (types, required, default) in ACTION_KEYS[kind].items():
+        v = t.get(key, types, default, required, _type_name(types))
+        if key == "duration_s" and v is not None and not 0 < v <= 600:
+            raise t.err(key, "a duration within 0..600 s", v)
+        if isinstance(v, list):
+            if not all(isinstance(x, str) for x in v):
+                raise t.err(key, "a list of names", v)
+            v = tuple(v)
+        params.append((key, v))
+    t.done()
+    return ActionSpec(kind, tuple(params), i)
+
+
+def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
+    """Parse scenario TOML ``text``; ``path`` names the file in errors and resolves paths.
+
+    Raises:
+        ScenarioError: for malformed TOML, unknown keys, wrong types or values.
+    """
+    path = Path(path)
+    file = path.name
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{file}: not valid TOML: {exc}") from None
+    top = _Table(data, "", file)
+    top.where = "(top level)"
+    sc = top.table("scenario")
+    sc.where = "[scenario]"
+    name = sc.get("name", str, path.stem)
+    description = sc.get("description", str, "")
+    seed = sc.get("seed", int, 0)
+    sc.done()
+
+    h = top.table("human")
+    h.where = "[human]"
+    human = HumanSpec(
+        height_m=h.number("height_m", 1.75, 0.5, 2.5),
+        mass_kg=h.number("mass_kg", 70.0, 10, 300),
+        pose=h.choice("pose", ("standing", "sitting"), "standing"),
+        position=h.vector("position", 2, [0.0, 0.0]),
+        yaw_deg=h.number("yaw_deg", 0.0, -360, 360),
+        seat_height_m=h.number("seat_height_m", 0.45, 0.2, 1.0),
+    )
+    h.done()
+
+    g = top.table("garment")
+    g.where = "[garment]"
+    kind = g.get("kind", str, None)
+    gfile = g.get("file", str, None)
+    if (kind is None) == (gfile is None):
+        raise ScenarioError(f"{file}: [garment]: give exactly one of 'kind' (robe, jacket, vest, shorts) or 'file' (an OBJ)")
+    if kind is not None and kind not in ("robe", "jacket", "vest", "shorts"):
+        raise g.err("kind", "one of 'robe', 'jacket', 'vest', 'shorts'", kind)
+    tri = g.get("triangles", int, 2000, expected="an integer within 50..200000")
+    if not 50 <= tri <= 200_000:
+        raise g.err("triangles", "an integer within 50..200000", tri)
+    garment = GarmentSpec(
+        kind=kind,
+        file=(path.parent / gfile).resolve() if gfile else None,
+        triangles=tri,
+        material=g.get("material", str, None),
+        offset=g.vector("offset", 3, [0.0, 0.0, 0.0]),
+        yaw_deg=g.number("yaw_deg", 0.0, -360, 360),
+    )
+    g.done()
+
+    a = top.table("assistant")
+    a.where = "[assistant]"
+    akind = a.choice("kind", ("none", "human", "robot"), "none")
+    robot = a.get("robot", str, None)
+    if akind == "robot" and robot is None:
+        raise ScenarioError(f"{file}: [assistant]: kind = 'robot' needs robot = 'ur5e' or 'open-manipulator-x'")
+    home = a.get("home_deg", list, None)
+    if home is not None and not all(isinstance(x, int | float) for x in home):
+        raise a.err("home_deg", "a list of joint angles in degrees", home)
+    assistant = AssistantSpec(
+        kind=akind,
+        robot=robot,
+        position=a.vector("position", 3, [0.0, 0.0, 0.0]),
+        yaw_deg=a.number("yaw_deg", 0.0, -360, 360),
+        height_m=a.number("height_m", 1.75, 0.5, 2.5),
+        mass_kg=a.number("mass_kg", 70.0, 10, 300),
+        home_deg=tuple(float(x) for x in home) if home is not None else None,
+        start_reach=_reach(a),
+    )
+    am = a.table("motion")
+    am.where = "[assistant.motion]"
+    assistant_motion = _motion(am)
+    a.done()
+
+    m = top.table("motion")
+    m.where = "[motion]"
+    human_motion = _motion(m)
+
+    s = top.table("simulation")
+    s.where = "[simulation]"
+    ts = s.get("time_step_s", (int, float), None, expected="a step in seconds within 1e-5..0.02")
+    if ts is not None and not 1e-5 <= ts <= 0.02:
+        raise s.err("time_step_s", "a step in seconds within 1e-5..0.02", ts)
+    sim = SimSpec(
+        time_step_s=ts,
+        control_rate_hz=s.number("control_rate_hz", 60.0, 5, 1000),
+        frame_rate_hz=s.number("frame_rate_hz", 30.0, 1, 120),
+        video=s.get("video", bool, True),
+        camera_yaw_deg=s.number("camera_yaw_deg", 50.0, -360, 360),
+        camera_pitch_deg=s.number("camera_pitch_deg", -12.0, -89, 89),
+        camera_distance_m=s.number("camera_distance_m", 2.8, 0.3, 20),
+        camera_target=s.vector("camera_target", 3, [0.0, 0.0, 1.05]),
+    )
+    s.done()
+
+    actions_raw = top.get("actions", list, [], expected="an array of [[actions]] tables")
+    actions = tuple(_action(d, i, file) for i, d in enumerate(actions_raw))
+    if not actions:
+        raise ScenarioError(f"{file}: no [[actions]]: a scenario needs an action queue")
+    top.done()
+    return Scenario(
+        name=name,
+        path=path,
+        description=description,
+        seed=seed,
+        human=human,
+        garment=garment,
+        assistant=assistant,
+        human_motion=human_motion,
+        assistant_motion=assistant_motion,
+        actions=actions,
+        sim=sim,
+    )
+
+
+def load_scenario(path_or_name: str | Path) -> Scenario:
+    """Load a scenario file, or a shipped scenario by name (``robe-assisted``).
+
+    Raises:
+        ScenarioError: unknown name or unreadable file, or any parse error.
+    """
+    p = Path(path_or_name)
+    if not p.suffix and not p.exists():
+        shipped = SHIPPED / f"{p.name}.toml"
+        if not shipped.is_file():
+            raise ScenarioError(
+                f"no scenario file {str(p)!r} and no shipped scenario of that name; "
+                f"shipped: {', '.join(shipped_scenarios())}"
+            )
+        p = Path(str(shipped))
+    try:
+        text = p.read_text()
+    except OSError as exc:
+        raise ScenarioError(f"{p}: cannot read scenario: {exc.strerror}") from None
+    return parse_scenario(text, p)
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenarios shipped with the package."""
+    return sorted(f.name[:-5] for f in SHIPPED.iterdir() if f.name.endswith(".toml"))

@@ -1,0 +1,123 @@
+"""Reference motion: keyframes interpolated smoothly, and poses sampled from mocap.
+
+A :class:`ReferenceMotion` maps time to a full joint vector. Keyframes name only the joints
+they move; the others keep the ``base`` pose. Interpolation is a cubic spline with zero
+velocity at the first and last keyframe (C2-smooth between them), clamped to the joint
+limits.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """Named joint values (rad, m) at ``time_s``."""
+
+    time_s: float
+    joints: Mapping[str, float]
+
+
+class ReferenceMotion:
+    """Time -> joint vector for one kinematic tree.
+
+    Args:
+        tree: a ``robots.kinematics.KinematicTree`` (names and limits).
+        base: the pose joints not named by any keyframe keep (full vector).
+        keyframes: at least one keyframe; times strictly increasing.
+
+    Example:
+        >>> from humans import Human
+        >>> h = Human()
+        >>> m = ReferenceMotion(h.tree, h.standing(), [Keyframe(0, {}), Keyframe(1, {"l_elbow": 1.0})])
+        >>> round(float(m.at(1.0)[h.tree.index("l_elbow")]), 3)
+        1.0
+    """
+
+    def __init__(self, tree, base: np.ndarray, keyframes: Sequence[Keyframe]) -> None:
+        if not keyframes:
+            raise ValueError("a reference motion needs at least one keyframe")
+        times = np.array([k.time_s for k in keyframes], dtype=float)
+        if np.any(np.diff(times) <= 0):
+            raise ValueError(f"keyframe times must increase strictly, got {times.tolist()}")
+        self.tree = tree
+        self.times = times
+        self.base = np.asarray(base, dtype=float)
+        # Each keyframe carries the previous keyframe's values for joints it omits.
+        rows = []
+        current = self.base.copy()
+        for k in keyframes:
+            current = current.copy()
+            for name, value in k.joints.items():
+                current[tree.index(name)] = value
+            rows.append(current)
+        self.poses = np.array(rows)
+        if len(times) == 1:
+            self._spline = None
+        else:
+            self._spline = CubicSpline(times, self.poses, axis=0, bc_type="clamped")
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def at(self, t: float) -> np.ndarray:
+        """The reference pose at time ``t`` (held constant outside the keyframes)."""
+        if self._spline is None:
+            return self.poses[0].copy()
+        t = float(np.clip(t, self.times[0], self.times[-1]))
+        return self.tree.clamp(self._spline(t))
+
+    def velocity(self, t: float) -> np.ndarray:
+        if self._spline is None or t <= self.times[0] or t >= self.times[-1]:
+            return np.zeros(self.tree.n)
+        return self._spline(t, 1)
+
+
+def keyframes_from_tables(
+    tables: Sequence[Mapping], tree, source: str = "motion"
+) -> list[Keyframe]:
+    """Keyframes from parsed tables ``{time_s, joints_deg = {...}, joints_m = {...}}``.
+
+    Angles of revolute joints are given in degrees (``joints_deg``), positions of
+    prismatic joints (the pelvis translation) in metres (``joints_m``).
+
+    Raises:
+        ValueError: naming ``source``, the keyframe and the key that is wrong.
+        KeyError: for an unknown joint name.
+    """
+    out = []
+    for i, tab in enumerate(tables):
+        where = f"{source}: keyframes[{i}]"
+        if not isinstance(tab.get("time_s"), int | float):
+            raise ValueError(f"{where}.time_s: expected a number of seconds")
+        unknown = set(tab) - {"time_s", "joints_deg", "joints_m"}
+        if unknown:
+            raise ValueError(
+                f"{where}: unknown key(s) {sorted(unknown)}; expected time_s, joints_deg, joints_m"
+            )
+        joints = {}
+        for key, kind, scale in (
+            ("joints_deg", "revolute", np.pi / 180),
+            ("joints_m", "prismatic", 1.0),
+        ):
+            for name, value in tab.get(key, {}).items():
+                try:
+                    link = tree.links[tree.index(name)]
+                except KeyError as exc:
+                    raise KeyError(f"{where}.{key}.{name}: {exc.args[0]}") from None
+                if link.kind != kind:
+                    other = "joints_m" if key == "joints_deg" else "joints_deg"
+                    raise ValueError(
+                        f"{where}.{key}.{name}: a {link.kind} joint belongs in {other}"
+                    )
+                if not isinstance(value, int | float) or isinstance(value, bool):
+                    raise ValueError(f"{where}.{key}.{name}: expected a number, got {value!r}")
+                joints[name] = float(value) * scale
+        out.append(Keyframe(float(tab["time_s"]), joints))
+    return out

@@ -1,0 +1,142 @@
+"""What the primitive actions see: actors, the cloth, the garment, the clock and records.
+
+An :class:`Actor` is one kinematic character or robot in the world: its kinematic tree,
+its body in the simulator, its current pose, its reference motion and that motion's
+clock (which advances only while the actor tracks it, so that an assistant waits while
+the person aligns). Actions command poses through :meth:`Actor.command`; the runner
+moves the simulated bodies there over the next control step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Effector:
+    """An end effector: a point and a tip on one link (link frame), and the joint above it."""
+
+    name: str
+    link: int
+    center: np.ndarray
+    tip: np.ndarray
+    parent_joint_link: int
+
+
+@dataclass
+class Actor:
+    """One kinematic body that actions move.
+
+    Attributes:
+        name: ``human`` or ``assistant``.
+        tree: its kinematic tree.
+        body: its simulator body (``sim.world.KinematicBody``).
+        base: 4x4 pose of the tree's base in the world.
+        q: current joint positions.
+        motion: its reference motion (``humans.motion.ReferenceMotion``) or None.
+        clock: reference-motion time reached so far.
+        effectors: named end effectors.
+        pairs: sphere pairs for the non-penetration constraints (Eq. 1).
+        model: the human or robot model object.
+    """
+
+    name: str
+    tree: Any
+    body: Any
+    base: np.ndarray
+    q: np.ndarray
+    motion: Any = None
+    clock: float = 0.0
+    effectors: dict[str, Effector] = field(default_factory=dict)
+    pairs: np.ndarray | None = None
+    model: Any = None
+    target: np.ndarray | None = None
+
+    def command(self, q: np.ndarray) -> None:
+        """Ask for pose ``q`` at the end of this control step (clamped to the limits)."""
+        self.target = self.tree.clamp(np.asarray(q, dtype=float))
+
+    def effector(self, name: str) -> Effector:
+        try:
+            return self.effectors[name]
+        except KeyError:
+            raise KeyError(
+                f"{self.name} has no end effector {name!r}; "
+                f"expected one of: {', '.join(self.effectors)}"
+            ) from None
+
+    def fk(self, q: np.ndarray | None = None) -> np.ndarray:
+        return self.tree.fk(self.q if q is None else q, self.base)
+
+    def effector_position(self, name: str, q: np.ndarray | None = None) -> np.ndarray:
+        e = self.effector(name)
+        T = self.fk(q)[e.link]
+        return T[:3, :3] @ e.center + T[:3, 3]
+
+
+@dataclass
+class ActionRecord:
+    """What one action did, for the run's outputs."""
+
+    index: int
+    type: str
+    description: str
+    start_time: float
+    end_time: float | None = None
+    status: str = "running"  # running | done | failed
+    reason: str = ""
+    details: dict = field(default_factory=dict)
+    steps: list[dict] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return {
+            "index": self.index,
+            "type": self.type,
+            "description": self.description,
+            "start_time_s": round(self.start_time, 4),
+            "end_time_s": None if self.end_time is None else round(self.end_time, 4),
+            "status": self.status,
+            "reason": self.reason,
+            "details": self.details,
+            "steps": self.steps,
+        }
+
+
+@dataclass
+class DressingContext:
+    """Everything an action may read or change.
+
+    Attributes:
+        world: the ``sim.world.World``.
+        garment: the garment as placed in the world at the start (rest shape).
+        actors: by name.
+        control_dt: seconds per control step.
+        time: simulated time (s).
+        rng: the run's seeded random generator (RRT, shortcutting).
+        grips: live grips by ``(actor, effector)``.
+        fields: cached per-feature data (geodesic fields) that actions share.
+    """
+
+    world: Any
+    garment: Any
+    actors: dict[str, Actor]
+    control_dt: float
+    rng: np.random.Generator
+    time: float = 0.0
+    grips: dict[tuple[str, str], Any] = field(default_factory=dict)
+    fields: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def cloth(self):
+        return self.world.cloth
+
+    def actor(self, name: str) -> Actor:
+        try:
+            return self.actors[name]
+        except KeyError:
+            raise KeyError(
+                f"no actor {name!r} in this scenario; expected one of: {', '.join(self.actors)}"
+            ) from None

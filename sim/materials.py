@@ -1,0 +1,69 @@
+"""Cloth materials: every cloth-engine parameter lives here, in one place.
+
+Values are tuned for PyBullet 3.2.7's mass-spring deformable world (see
+``shared/NOTES-pybullet-cloth.md``); mass per area follows typical fabric weights
+(cotton shirting ~150 g/m^2, denim ~350 g/m^2, terry towelling ~400 g/m^2), thickened
+as the paper did for layered garments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Material:
+    """Mass-spring cloth parameters.
+
+    Attributes:
+        name: material name used in scenario files.
+        mass_per_area: kg/m^2.
+        stretch_stiffness: PyBullet ``springElasticStiffness`` (per spring; for a 2D
+            spring network this gives a sheet stiffness independent of resolution).
+        damping: ``springDampingStiffness``.
+        bending_stiffness: ``springBendingStiffness``.
+        friction: cloth-body friction coefficient.
+        collision_margin: contact margin (m).
+    """
+
+    name: str
+    mass_per_area: float
+    stretch_stiffness: float
+    damping: float
+    bending_stiffness: float
+    friction: float
+    collision_margin: float = 0.006
+
+    def stable_time_step(self, node_mass: float, safety: float = 0.9) -> float:
+        """Largest stable explicit step for this material at a given node mass (s).
+
+        Rule measured on PyBullet's mass-spring cloth: dt_max ~ sqrt(m / k). A finer mesh
+        has lighter nodes and so a smaller step: halve dt for every 4x triangles.
+        """
+        dt = safety * float(np.sqrt(node_mass / self.stretch_stiffness))
+        # Round down to 1/(60 * n) so that video frames fall on whole steps.
+        steps_per_60th = int(np.ceil((1.0 / 60.0) / dt))
+        return 1.0 / (60.0 * steps_per_60th)
+
+
+MATERIALS = {
+    "cotton": Material("cotton", 0.15, 60.0, 0.1, 0.1, 0.5),
+    "denim": Material("denim", 0.35, 120.0, 0.1, 0.2, 0.6),
+    "terry": Material("terry", 0.30, 100.0, 0.1, 0.1, 0.6),
+}
+
+
+def get_material(name: str) -> Material:
+    """The material called ``name``.
+
+    Raises:
+        KeyError: unknown name, listing the known ones.
+    """
+    try:
+        return MATERIALS[name]
+    except KeyError:
+        raise KeyError(
+            f"unknown material {name!r}; expected one of: {', '.join(MATERIALS)}"
+        ) from None

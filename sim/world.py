@@ -1,0 +1,399 @@
+"""The PyBullet world: one client, a deformable world, kinematic bodies and cloth.
+
+This module (with :mod:`sim.render`) is the only place that talks to PyBullet. Planners
+and the runner receive a :class:`World` and use its named read-outs; they never see a
+client id.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pybullet as pb
+
+from sim.contact import capsule_penetration
+from sim.garment import Garment, obj_text, validate_mesh
+from sim.materials import Material
+
+
+class SimulationBlowUp(RuntimeError):
+    """The cloth simulation became unphysical (NaN, flying vertices, deep penetration)."""
+
+
+@dataclass(frozen=True)
+class CapsuleSpec:
+    """A capsule on a body link (link -1: the base), link-frame end points (m)."""
+
+    link: int
+    a: tuple[float, float, float]
+    b: tuple[float, float, float]
+    radius: float
+
+
+@dataclass(frozen=True)
+class BlowUpLimits:
+    """When a simulation counts as blown up."""
+
+    max_speed: float = 25.0  # m/s, any vertex
+    max_distance: float = 6.0  # m from the world origin
+    deep_penetration: float = 0.03  # m inside a body capsule
+    max_deep_fraction: float = 0.05  # of vertices deeper than ``deep_penetration``
+
+
+class KinematicBody:
+    """A multibody driven kinematically: joint positions *and* velocities every step."""
+
+    def __init__(self, world: World, uid: int, name: str, capsules: list[CapsuleSpec]) -> None:
+        self._world = world
+        self.uid = uid
+        self.name = name
+        self.capsules = capsules
+        c = world.client
+        self.n_joints = pb.getNumJoints(uid, physicsClientId=c)
+        self.joint_names = tuple(
+            pb.getJointInfo(uid, j, physicsClientId=c)[1].decode() for j in range(self.n_joints)
+        )
+        self.q = np.zeros(self.n_joints)
+
+    def set_state(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
+        """Teleport to ``q`` with velocity ``qdot`` (keeps cloth contact stable)."""
+        q = np.asarray(q, dtype=float)
+        if q.shape != (self.n_joints,):
+            raise ValueError(
+                f"{self.name}: expected {self.n_joints} joint positions, got {q.shape}"
+            )
+        qdot = np.zeros_like(q) if qdot is None else qdot
+        c = self._world.client
+        for j in range(self.n_joints):
+            pb.resetJointState(self.uid, j, q[j], qdot[j], physicsClientId=c)
+        self.q = q.copy()
+
+    def link_state(self, link: int):
+        """Position, quaternion, linear and angular velocity of ``link`` (-1: the base)."""
+        c = self._world.client
+        if link < 0:
+            pos, orn = pb.getBasePositionAndOrientation(self.uid, physicsClientId=c)
+            lin, ang = pb.getBaseVelocity(self.uid, physicsClientId=c)
+            return pos, orn, lin, ang
+        s = pb.getLinkState(
+            self.uid, link, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=c
+        )
+        return s[4], s[5], s[6], s[7]
+
+    def link_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """World positions (L+1, 3) and rotation matrices (L+1, 3, 3); row 0 is the base."""
+        c = self._world.client
+        pos, orn = pb.getBasePositionAndOrientation(self.uid, physicsClientId=c)
+        positions = [pos]
+        rotations = [orn]
+        if self.n_joints:
+            states = pb.getLinkStates(
+                self.uid, list(range(self.n_joints)), computeForwardKinematics=1, physicsClientId=c
+            )
+            positions += [s[4] for s in states]
+            rotations += [s[5] for s in states]
+        R = np.array([pb.getMatrixFromQuaternion(o) for o in rotations]).reshape(-1, 3, 3)
+        return np.array(positions), R
+
+    def world_capsules(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Capsule end points (K, 3), (K, 3) and radii (K,) in the world."""
+        P, R = self.link_poses()
+        idx = np.array([cs.link + 1 for cs in self.capsules])
+        a = np.einsum("kij,kj->ki", R[idx], np.array([cs.a for cs in self.capsules])) + P[idx]
+        b = np.einsum("kij,kj->ki", R[idx], np.array([cs.b for cs in self.capsules])) + P[idx]
+        return a, b, np.array([cs.radius for cs in self.capsules])
+
+
+class Grip:
+    """Cloth vertices anchored to a body link; :meth:`Cloth.release` frees them.
+
+    The anchors hold on to a *proxy*: a massless body without collision shape that the
+    world moves onto the link's pose (with its velocity) before every step. Anchoring to
+    the link itself lets the cloth's contact with that link fight the anchors (the
+    gripped vertices sit inside the hand), and the simulation blows up.
+    """
+
+    def __init__(self, vertices: np.ndarray, body: KinematicBody | None, link: int,
+                 uids: list[int], proxy: int | None):
+        self.vertices = vertices
+        self.body = body
+        self.link = link
+        self.uids = uids
+        self.proxy = proxy
+
+
+class Cloth:
+    """A garment loaded as a mass-spring soft body."""
+
+    def __init__(self, world: World, uid: int, garment: Garment, material: Material, mass: float):
+        self._world = world
+        self.uid = uid
+        self.garment = garment
+        self.material = material
+        self.mass = mass
+        self.n_vertices = len(garment.vertices)
+        self.grips: list[Grip] = []
+
+    def positions(self) -> np.ndarray:
+        """Current simulation-node positions (V, 3), in the garment's vertex order."""
+        _, pos = pb.getMeshData(
+            self.uid, -1, flags=pb.MESH_DATA_SIMULATION_MESH, physicsClientId=self._world.client
+        )
+        return np.asarray(pos, dtype=float)
+
+    def grip(self, vertices: np.ndarray, body: KinematicBody | None, link: int = -1) -> Grip:
+        """Glue ``vertices`` to ``body``'s ``link`` (None: to the world); offsets frozen now.
+
+        Implements the paper's grip p_w = R p + t: each vertex keeps its offset in the
+        link frame from this moment on.
+        """
+        c = self._world.client
+        proxy = None
+        target = -1
+        if body is not None:
+            pos, orn, lin, ang = body.link_state(link)
+            proxy = pb.createMultiBody(
+                baseMass=0.0,
+                baseCollisionShapeIndex=-1,
+                baseVisualShapeIndex=-1,
+                basePosition=pos,
+                baseOrientation=orn,
+                physicsClientId=c,
+            )
+            target = proxy
+        uids = [
+            pb.createSoftBodyAnchor(self.uid, int(v), target, -1, physicsClientId=c)
+            for v in np.asarray(vertices, dtype=int)
+        ]
+        g = Grip(np.asarray(vertices, dtype=int), body, link, uids, proxy)
+        self.grips.append(g)
+        return g
+
+    def release(self, grip: Grip) -> None:
+        """Remove a grip's anchors; the cloth falls free."""
+        c = self._world.client
+        for uid in grip.uids:
+            pb.removeConstraint(uid, physicsClientId=c)
+        if grip.proxy is not None:
+            pb.removeBody(grip.proxy, physicsClientId=c)
+        self.grips.remove(grip)
+
+    def move_grips(self) -> None:
+        """Put every grip proxy on its link's current pose and velocity."""
+        c = self._world.client
+        for g in self.grips:
+            if g.proxy is None:
+                continue
+            pos, orn, lin, ang = g.body.link_state(g.link)
+            pb.resetBasePositionAndOrientation(g.proxy, pos, orn, physicsClientId=c)
+            pb.resetBaseVelocity(g.proxy, lin, ang, physicsClientId=c)
+
+
+class World:
+    """One PyBullet client with a deformable world.
+
+    Args:
+        gui: open PyBullet's GUI instead of running headless (DIRECT).
+        time_step: physics step (s); see :meth:`sim.materials.Material.stable_time_step`.
+        gravity: gravity vector (m/s^2).
+        blow_up: limits for :meth:`check_health`.
+
+    Example:
+        >>> with World() as w:
+        ...     w.step()
+        ...     w.time > 0
+        True
+    """
+
+    def __init__(
+        self,
+        gui: bool = False,
+        time_step: float = 1.0 / 480.0,
+        gravity=(0.0, 0.0, -9.81),
+        blow_up: BlowUpLimits | None = None,
+    ) -> None:
+        self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
+        if self.client < 0:
+            raise RuntimeError("could not start a PyBullet client")
+        pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.client)
+        pb.setGravity(*gravity, physicsClientId=self.client)
+        pb.setTimeStep(time_step, physicsClientId=self.client)
+        self.time_step = time_step
+        self.time = 0.0
+        self.steps = 0
+        self.bodies: dict[str, KinematicBody] = {}
+        self.cloth: Cloth | None = None
+        self.blow_up = blow_up or BlowUpLimits()
+        self._tmp = tempfile.TemporaryDirectory(prefix="assistdress-world-")
+        self._last_positions: np.ndarray | None = None
+
+    # -- lifetime ---------------------------------------------------------------------
+    def close(self) -> None:
+        if self.client >= 0:
+            pb.disconnect(physicsClientId=self.client)
+            self.client = -1
+        self._tmp.cleanup()
+
+    def __enter__(self) -> World:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # -- building -----------------------------------------------------------------------
+    def _write(self, name: str, text: str) -> str:
+        path = Path(self._tmp.name) / name
+        path.write_text(text)
+        return str(path)
+
+    def add_kinematic(
+        self,
+        name: str,
+        urdf: str,
+        capsules: list[CapsuleSpec],
+        base_position=(0.0, 0.0, 0.0),
+        base_yaw: float = 0.0,
+    ) -> KinematicBody:
+        """Load a URDF as a fixed-base kinematic multibody."""
+        if name in self.bodies:
+            raise ValueError(f"a body called {name!r} is already in the world")
+        path = self._write(f"{name}.urdf", urdf)
+        orn = pb.getQuaternionFromEuler((0.0, 0.0, base_yaw))
+        uid = pb.loadURDF(
+            path,
+            basePosition=base_position,
+            baseOrientation=orn,
+            useFixedBase=True,
+            physicsClientId=self.client,
+        )
+        body = KinematicBody(self, uid, name, capsules)
+        self.bodies[name] = body
+        return body
+
+    def add_box(self, name: str, half_extents, position, rgba=(0.5, 0.4, 0.3, 1.0)) -> int:
+        """A static box (a stool, a table)."""
+        c = self.client
+        col = pb.createCollisionShape(pb.GEOM_BOX, halfExtents=half_extents, physicsClientId=c)
+        vis = pb.createVisualShape(
+            pb.GEOM_BOX, halfExtents=half_extents, rgbaColor=rgba, physicsClientId=c
+        )
+        return pb.createMultiBody(0, col, vis, basePosition=position, physicsClientId=c)
+
+    def add_floor(self) -> int:
+        return self.add_box("floor", (3.0, 3.0, 0.01), (0.0, 0.0, -0.01), (0.85, 0.85, 0.85, 1.0))
+
+    def add_cloth(self, garment: Garment, material: Material) -> Cloth:
+        """Load ``garment`` (already placed in the world) as a mass-spring soft body."""
+        if self.cloth is not None:
+            raise ValueError("this world already holds a garment")
+        validate_mesh(garment.vertices, garment.faces, source=f"garment {garment.name!r}")
+        path = self._write(f"{garment.name}.obj", obj_text(garment.vertices, garment.faces))
+        mass = material.mass_per_area * garment.area()
+        uid = pb.loadSoftBody(
+            path,
+            basePosition=(0.0, 0.0, 0.0),
+            scale=1.0,
+            mass=mass,
+            useMassSpring=1,
+            useBendingSprings=1,
+            springElasticStiffness=material.stretch_stiffness,
+            springDampingStiffness=material.damping,
+            springDampingAllDirections=1,
+            springBendingStiffness=material.bending_stiffness,
+            frictionCoeff=material.friction,
+            collisionMargin=material.collision_margin,
+            useSelfCollision=0,
+            useFaceContact=1,
+            physicsClientId=self.client,
+        )
+        if uid < 0:
+            raise RuntimeError(f"PyBullet refused garment {garment.name!r}")
+        # A resting cloth falls asleep and then ignores moving bodies: never let it.
+        pb.changeDynamics(
+            uid,
+            -1,
+            activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
+            physicsClientId=self.client,
+        )
+        self.cloth = Cloth(self, uid, garment, material, mass)
+        got = self.cloth.positions()
+        if got.shape != garment.vertices.shape or np.abs(got - garment.vertices).max() > 1e-4:
+            raise RuntimeError("PyBullet reordered the garment's vertices; features would be wrong")
+        self._last_positions = got
+        return self.cloth
+
+    # -- stepping -----------------------------------------------------------------------
+    def step(self) -> None:
+        """Advance the physics one time step (grips follow their links first)."""
+        if self.cloth is not None and self.cloth.grips:
+            self.cloth.move_grips()
+        pb.stepSimulation(physicsClientId=self.client)
+        self.time += self.time_step
+        self.steps += 1
+
+    def check_health(self, positions: np.ndarray, elapsed: float) -> dict:
+        """Raise :class:`SimulationBlowUp` if the cloth went unphysical since the last check.
+
+        Args:
+            positions: current cloth positions.
+            elapsed: simulated seconds since the previous check.
+
+        Returns:
+            Read-outs (max vertex speed, deep-penetration fraction, deepest penetration).
+        """
+        lim = self.blow_up
+        if not np.all(np.isfinite(positions)):
+            raise SimulationBlowUp(f"t={self.time:.3f}s: cloth positions became NaN/inf")
+        far = float(np.linalg.norm(positions, axis=1).max())
+        if far > lim.max_distance:
+            raise SimulationBlowUp(f"t={self.time:.3f}s: a cloth vertex flew {far:.1f} m away")
+        speed = 0.0
+        if self._last_positions is not None and elapsed > 0:
+            speed = float(np.linalg.norm(positions - self._last_positions, axis=1).max() / elapsed)
+        self._last_positions = positions
+        if speed > lim.max_speed:
+            raise SimulationBlowUp(f"t={self.time:.3f}s: a cloth vertex moved at {speed:.1f} m/s")
+        depth = self.penetration_depths(positions)
+        deep = float(np.mean(depth > lim.deep_penetration)) if len(depth) else 0.0
+        if deep > lim.max_deep_fraction:
+            raise SimulationBlowUp(
+                f"t={self.time:.3f}s: {100 * deep:.1f}% of cloth vertices are more than "
+                f"{100 * lim.deep_penetration:.0f} cm inside a body"
+            )
+        return {
+            "max_speed": speed,
+            "deep_fraction": deep,
+            "max_penetration": float(depth.max()) if len(depth) else 0.0,
+        }
+
+    def penetration_depths(
+        self, positions: np.ndarray, bodies: list[str] | None = None
+    ) -> np.ndarray:
+        """How deep each cloth vertex is inside the bodies' capsules (m, 0 if outside)."""
+        caps = [self.bodies[n].world_capsules() for n in (bodies or self.bodies)]
+        caps = [c for c in caps if len(c[2])]
+        if not caps:
+            return np.zeros(len(positions))
+        a = np.concatenate([c[0] for c in caps])
+        b = np.concatenate([c[1] for c in caps])
+        r = np.concatenate([c[2] for c in caps])
+        return capsule_penetration(positions, a, b, r)
+
+    # -- probing ------------------------------------------------------------------------
+    @contextlib.contextmanager
+    def saved(self):
+        """Probe the world and put the kinematic bodies back as they were.
+
+        PyBullet's saveState does not cover soft bodies, so probes must not step the
+        simulation; they may move kinematic bodies (for ray or contact queries).
+        """
+        states = {n: b.q.copy() for n, b in self.bodies.items()}
+        try:
+            yield self
+        finally:
+            for n, q in states.items():
+                self.bodies[n].set_state(q)
