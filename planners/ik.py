@@ -5,6 +5,7 @@ Solves, over a subset of *active* joints (the others frozen at their current val
     min_q  ||q - q_ref||^2_w  + sum_soft W ||p(q) - p_hat||^2  + sum_dir w (1 - d^T r(q))
     s.t.   p(q) = p_hat                       hard end-effector targets      (Eq. 1)
            p_anchor(q) = p_anchor(q^n)        anchor nodes                   (Eq. 5)
+           (both to within +-equality_band per coordinate: see below)
            max(q_min, q^n - dt qdot_max) <= q <= min(q_max, q^n + dt qdot_max)  (Eq. 1, 4)
            ||c_i(q) - c_j(q)|| - (r_i + r_j) >= clearance   sphere pairs    (Eq. 1)
 
@@ -15,7 +16,10 @@ distance rather than squared-distance form: the same feasible set, better condit
 Only sphere pairs that the active joints can move and that lie within ``pair_margin`` of
 touching enter the solve; after it, every movable pair is re-checked and the violated or
 nearly touching ones are added for another round (an active-set outer loop), so pruning
-never lets a penetration through. Solver: SciPy SLSQP with analytic gradients and
+never lets a penetration through. Equalities are posed as a narrow band of two
+inequalities (0.1 mm by default): SLSQP's equality step needs a full-rank constraint
+Jacobian, which an anchor about a pivot (Eq. 5 with the spine active) or a straight limb
+does not give. Solver: SciPy SLSQP with analytic gradients and
 constraint Jacobians from :class:`planners.chain.ActiveChain`; it handles the equality,
 inequality and bound constraints of Eq. 1 directly and is fast at this size (10 variables,
 tens of constraints). When the hard targets are unreachable, the solve is repeated with
@@ -108,8 +112,9 @@ class IKResult:
 
     Attributes:
         q: full joint vector (n,): the solution, or the best feasible pose on failure.
-        success: every hard target within ``position_tol``, no penetration beyond
-            ``penetration_tol``, limits respected.
+        success: every hard target and anchor within ``position_tol``, no penetration
+            beyond ``penetration_tol``, limits respected (the constraints are met; SLSQP's
+            own status is in ``message``).
         position_error: largest distance (m) between a target point and its target (hard
             and soft targets); 0 when there are none.
         max_penetration: deepest sphere overlap (m) among the checked pairs; <= 0 is free.
@@ -173,6 +178,7 @@ class CollisionFreeIK:
         position_tol: hard-target accuracy counted as success (m).
         penetration_tol: overlap (m) still counted as collision-free.
         max_iter: SLSQP iteration cap per round.
+        equality_band: hard targets and anchors are met to within this per coordinate (m).
     """
 
     def __init__(
@@ -187,6 +193,7 @@ class CollisionFreeIK:
         position_tol: float = 1e-3,
         penetration_tol: float = 1e-4,
         max_iter: int = 100,
+        equality_band: float = 1e-4,
     ) -> None:
         self.tree = tree
         self.pairs = np.asarray(tree.collision_pairs() if pairs is None else pairs, dtype=int)
@@ -201,6 +208,7 @@ class CollisionFreeIK:
         self.position_tol = position_tol
         self.penetration_tol = penetration_tol
         self.max_iter = max_iter
+        self.equality_band = equality_band
 
     def solve(
         self,
@@ -257,29 +265,45 @@ class CollisionFreeIK:
         hard = [t for t in targets if t.weight is None]
         soft = [t for t in targets if t.weight is not None]
 
-        x, info = problem.run(x0, lb, ub, hard + anchor_goals, soft)
-        pos_err = problem.position_error(x, targets)
-        ok = info["converged"] and problem.position_error(x, hard) <= self.position_tol
-        ok = ok and info["penetration"] <= self.penetration_tol
-        ok = ok and problem.position_error(x, anchor_goals) <= self.position_tol
+        def feasible(x, info) -> bool:
+            return (
+                info["penetration"] <= self.penetration_tol
+                and problem.position_error(x, anchor_goals) <= self.position_tol
+            )
+
+        # A start on a joint limit at a straight limb (a standing knee) can be a local
+        # minimum; when the first solve misses, retry from a start nudged to mid-range.
+        starts = [x0]
+        if hard:
+            starts.append(x0 + 0.2 * (0.5 * (lb + ub) - x0))
+        candidates = []
+        iterations = 0
+        ok = False
+        for start in starts:
+            x, info = problem.run(start, lb, ub, hard + anchor_goals, soft)
+            iterations += info["iterations"]
+            ok = feasible(x, info) and problem.position_error(x, hard) <= self.position_tol
+            candidates.append((x, info))
+            if ok:
+                break
+        x, info = candidates[-1]
         message = info["message"]
-        iterations = info["iterations"]
         if hard and not ok:
             # Unreachable (or the solver gave up): best feasible pose, targets as soft terms.
+            x_best = min(candidates, key=lambda c: problem.position_error(c[0], hard))[0]
             relaxed = [PositionTarget(t.link, t.point, t.target, self.soft_weight) for t in hard]
-            xs, info_s = problem.run(x0, lb, ub, anchor_goals, soft + relaxed)
+            xs, info_s = problem.run(x_best, lb, ub, anchor_goals, soft + relaxed)
             iterations += info_s["iterations"]
-            err_s = problem.position_error(xs, targets)
-            use_soft = info_s["penetration"] <= self.penetration_tol and (
-                info["penetration"] > self.penetration_tol or err_s <= pos_err
-            )
-            if use_soft:
-                x, pos_err, info = xs, err_s, info_s
+            candidates.append((xs, info_s))
+            good = [c for c in candidates if feasible(*c)] or [(xs, info_s)]
+            x, info = min(good, key=lambda c: problem.position_error(c[0], targets))
             message = (
                 f"hard targets not met ({message}); best feasible pose, "
-                f"position error {pos_err:.4f} m"
+                f"position error {problem.position_error(x, targets):.4f} m"
             )
-            ok = False
+        elif not hard:
+            ok = feasible(x, info)
+        pos_err = problem.position_error(x, targets)
         q = chain.full(np.clip(x, lb, ub))
         return IKResult(
             q, bool(ok), float(pos_err), float(info["penetration"]), iterations, message
@@ -366,7 +390,9 @@ class _Problem:
             self._set_round(hard, soft, self.cand[active_pairs], self.cand_sum_r[active_pairs])
             cons = []
             if hard:
-                cons.append({"type": "eq", "fun": self._eq, "jac": self._eq_jac})
+                # As a band -tol <= p - p_hat <= tol: SLSQP's equality handling needs
+                # full-rank Jacobians, which anchors about a pivot and straight limbs lack.
+                cons.append({"type": "ineq", "fun": self._band, "jac": self._band_jac})
             if active_pairs.any():
                 cons.append({"type": "ineq", "fun": self._ineq, "jac": self._ineq_jac})
             res = minimize(
@@ -456,13 +482,14 @@ class _Problem:
         self._evaluate(x)
         return self.f, self.g
 
-    def _eq(self, x):
+    def _band(self, x):
         self._evaluate(x)
-        return self.eq
+        b = self.ik.equality_band
+        return np.concatenate([b + self.eq, b - self.eq])
 
-    def _eq_jac(self, x):
+    def _band_jac(self, x):
         self._evaluate(x)
-        return self.eq_jac
+        return np.concatenate([self.eq_jac, -self.eq_jac])
 
     def _ineq(self, x):
         self._evaluate(x)
