@@ -42,7 +42,18 @@ def _err(sc: Scenario, key: str, msg: str) -> ScenarioError:
     return ScenarioError(f"{sc.path.name}: {key}: {msg}")
 
 
-def _motion(sc: Scenario, where: str, tree, base, spec) -> ReferenceMotion | None:
+def _motion(sc: Scenario, where: str, tree, base, spec, model=None) -> ReferenceMotion | None:
+    if spec.bvh is not None:
+        from humans.bvh import BvhError, bvh_motion, load_bvh
+
+        if not isinstance(model, Human):
+            raise _err(sc, f"[{where}].bvh", "mocap drives a human, not a robot")
+        try:
+            return bvh_motion(
+                model, load_bvh(spec.bvh), base, dict(spec.bvh_map), spec.bvh_fps, str(spec.bvh)
+            )
+        except BvhError as exc:
+            raise _err(sc, f"[{where}].bvh", str(exc)) from None
     if not spec.keyframes:
         return None
     tables = [
@@ -74,7 +85,7 @@ def build_models(sc: Scenario) -> Models:
     """
     human = Human(BodyShape(sc.human.height_m, sc.human.mass_kg))
     q0 = human_start_pose(human, sc.human)
-    human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion)
+    human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)
 
     assistant = assistant_q0 = assistant_base = assistant_motion = None
     a = sc.assistant
@@ -82,7 +93,9 @@ def build_models(sc: Scenario) -> Models:
         assistant = Human(BodyShape(a.height_m, a.mass_kg))
         assistant_q0 = assistant.standing(a.position[0], a.position[1], np.radians(a.yaw_deg))
         assistant_base = np.eye(4)
-        assistant_motion = _motion(sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion)
+        assistant_motion = _motion(
+            sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion, assistant
+        )
     elif a.kind == "robot":
         try:
             assistant = get_robot(a.robot)
@@ -91,10 +104,16 @@ def build_models(sc: Scenario) -> Models:
         assistant_q0 = assistant.home.copy()
         if a.home_deg is not None:
             if len(a.home_deg) != assistant.n:
-                raise _err(sc, "[assistant].home_deg", f"expected {assistant.n} angles for {a.robot}, got {len(a.home_deg)}")
+                raise _err(
+                    sc,
+                    "[assistant].home_deg",
+                    f"expected {assistant.n} angles for {a.robot}, got {len(a.home_deg)}",
+                )
             assistant_q0 = np.radians(np.array(a.home_deg))
         assistant_base = transform(rot_axis(Z, np.radians(a.yaw_deg)), a.position)
-        assistant_motion = _motion(sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion)
+        assistant_motion = _motion(
+            sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion, assistant
+        )
     elif sc.assistant_motion.keyframes:
         raise _err(sc, "[assistant.motion]", "there is no assistant (kind = 'none')")
 
@@ -102,13 +121,24 @@ def build_models(sc: Scenario) -> Models:
     if a.start_reach:
         assistant_q0 = _reach_start(sc, assistant, assistant_q0, assistant_base, garment)
         if assistant_motion is not None:
-            assistant_motion = _motion(sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion)
+            assistant_motion = _motion(
+                sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion, assistant
+            )
     try:
         material = get_material(sc.garment.material or garment.material)
     except KeyError as exc:
         raise _err(sc, "[garment].material", exc.args[0]) from None
-    models = Models(human, q0, human_motion, assistant, assistant_q0, assistant_base,
-                    assistant_motion, garment, material)
+    models = Models(
+        human,
+        q0,
+        human_motion,
+        assistant,
+        assistant_q0,
+        assistant_base,
+        assistant_motion,
+        garment,
+        material,
+    )
     _check_actions(sc, models)
     return models
 
@@ -125,7 +155,11 @@ def _reach_start(sc: Scenario, model, q0, base, garment: Garment) -> np.ndarray:
         if eff_name not in effs:
             raise _err(sc, key, f"expected one of: {', '.join(effs)}")
         if feature not in garment.features:
-            raise _err(sc, key, f"garment {garment.name!r} has no feature {feature!r}; expected one of: {', '.join(sorted(garment.features))}")
+            raise _err(
+                sc,
+                key,
+                f"garment {garment.name!r} has no feature {feature!r}; expected one of: {', '.join(sorted(garment.features))}",
+            )
         e = effs[eff_name]
         spot = garment.vertices[garment.features[feature].vertices].mean(axis=0)
         base_xy = base[:3, 3] if not isinstance(model, Human) else q0[:3]
@@ -135,8 +169,12 @@ def _reach_start(sc: Scenario, model, q0, base, garment: Garment) -> np.ndarray:
         targets.append(PositionTarget(e.link, e.center, spot))
         if isinstance(model, Human):
             side = eff_name[0]
-            active += [n for n in model.tree.joint_names if n.startswith(f"{side}_") and
-                       any(k in n for k in ("clavicle", "shoulder", "elbow", "forearm", "wrist"))]
+            active += [
+                n
+                for n in model.tree.joint_names
+                if n.startswith(f"{side}_")
+                and any(k in n for k in ("clavicle", "shoulder", "elbow", "forearm", "wrist"))
+            ]
         else:
             active = list(model.tree.joint_names)
     if isinstance(model, Human):
@@ -147,7 +185,11 @@ def _reach_start(sc: Scenario, model, q0, base, garment: Garment) -> np.ndarray:
     ik = CollisionFreeIK(model.tree, pairs, base=base)
     res = ik.solve(q0, sorted(set(active), key=model.tree.index), targets)
     if not res.success and res.position_error > 0.02:
-        raise _err(sc, "[assistant].start_reach", f"the assistant cannot reach the garment from its position ({res.message}; {100 * res.position_error:.0f} cm short)")
+        raise _err(
+            sc,
+            "[assistant].start_reach",
+            f"the assistant cannot reach the garment from its position ({res.message}; {100 * res.position_error:.0f} cm short)",
+        )
     return res.q
 
 
@@ -188,21 +230,37 @@ def _check_actions(sc: Scenario, m: Models) -> None:
         names = act.get("actors") or ([act.get("actor")] if act.get("actor") else [])
         for n in names:
             if n not in actors:
-                raise _err(sc, f"{where}.actor", f"no actor {n!r}; expected one of: {', '.join(actors)}")
+                raise _err(
+                    sc, f"{where}.actor", f"no actor {n!r}; expected one of: {', '.join(actors)}"
+                )
         eff = act.get("effector")
         if eff is not None:
             known = effectors_for(actors[act.get("actor", "human")])
             if eff not in known:
-                raise _err(sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}")
+                raise _err(
+                    sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}"
+                )
         feat = act.get("feature")
         if feat is not None and feat not in m.garment.features:
-            raise _err(sc, f"{where}.feature", f"garment {m.garment.name!r} has no feature {feat!r}; expected one of: {', '.join(sorted(m.garment.features))}")
+            raise _err(
+                sc,
+                f"{where}.feature",
+                f"garment {m.garment.name!r} has no feature {feat!r}; expected one of: {', '.join(sorted(m.garment.features))}",
+            )
         side = act.get("side")
         if side is not None and side not in m.garment.regions:
-            raise _err(sc, f"{where}.side", f"garment {m.garment.name!r} has no region {side!r}; expected one of: {', '.join(sorted(m.garment.regions))}")
+            raise _err(
+                sc,
+                f"{where}.side",
+                f"garment {m.garment.name!r} has no region {side!r}; expected one of: {', '.join(sorted(m.garment.regions))}",
+            )
         for body in act.get("along") or ():
             if body not in set(m.human.tree.bodies):
-                raise _err(sc, f"{where}.along", f"unknown body segment {body!r}; expected one of: {', '.join(sorted(set(m.human.tree.bodies)))}")
+                raise _err(
+                    sc,
+                    f"{where}.along",
+                    f"unknown body segment {body!r}; expected one of: {', '.join(sorted(set(m.human.tree.bodies)))}",
+                )
         anchor = act.get("anchor")
         if anchor is not None and anchor not in set(m.human.tree.bodies):
             raise _err(sc, f"{where}.anchor", f"unknown body segment {anchor!r}")
@@ -227,22 +285,49 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
     body = world.add_kinematic("human", h.urdf("human"), capsule_specs(h.tree))
     body.set_state(models.human_q0)
     actors = {
-        "human": Actor("human", h.tree, body, np.eye(4), models.human_q0.copy(),
-                       models.human_motion, 0.0, effectors_for(h), h.collision_pairs, h)
+        "human": Actor(
+            "human",
+            h.tree,
+            body,
+            np.eye(4),
+            models.human_q0.copy(),
+            models.human_motion,
+            0.0,
+            effectors_for(h),
+            h.collision_pairs,
+            h,
+        )
     }
     if models.assistant is not None:
         a = models.assistant
         if isinstance(a, Human):
-            abody = world.add_kinematic("assistant", a.urdf("assistant", (0.55, 0.62, 0.8, 1.0)), capsule_specs(a.tree))
+            abody = world.add_kinematic(
+                "assistant", a.urdf("assistant", (0.55, 0.62, 0.8, 1.0)), capsule_specs(a.tree)
+            )
             pairs = a.collision_pairs
         else:
             pos = models.assistant_base[:3, 3]
-            abody = world.add_kinematic("assistant", a.urdf, capsule_specs(a.tree), tuple(pos), np.radians(sc.assistant.yaw_deg))
+            abody = world.add_kinematic(
+                "assistant",
+                a.urdf,
+                capsule_specs(a.tree),
+                tuple(pos),
+                np.radians(sc.assistant.yaw_deg),
+            )
             pairs = a.tree.collision_pairs(a.home)
         abody.set_state(models.assistant_q0)
-        actors["assistant"] = Actor("assistant", a.tree, abody, models.assistant_base,
-                                    models.assistant_q0.copy(), models.assistant_motion, 0.0,
-                                    effectors_for(a), pairs, a)
+        actors["assistant"] = Actor(
+            "assistant",
+            a.tree,
+            abody,
+            models.assistant_base,
+            models.assistant_q0.copy(),
+            models.assistant_motion,
+            0.0,
+            effectors_for(a),
+            pairs,
+            a,
+        )
     if sc.human.pose == "sitting":
         # A stool under the thighs, its top 1 cm below them so that cloth can slip between.
         x, y = sc.human.position
@@ -252,4 +337,6 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         world.add_box("stool", (0.16, 0.16, top / 2), (cx, cy, top / 2))
     world.add_floor()
     world.add_cloth(models.garment, models.material)
-    return DressingContext(world, models.garment, actors, control_dt, np.random.default_rng(sc.seed))
+    return DressingContext(
+        world, models.garment, actors, control_dt, np.random.default_rng(sc.seed)
+    )

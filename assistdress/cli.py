@@ -1,10 +1,10 @@
 """The ``assistdress`` command line.
 
-    assistdress run [SCENARIO] [--out DIR] [--no-video] [--gui] [--triangles N] [--seed N]
-    assistdress check SCENARIO         parse and resolve a scenario without simulating
-    assistdress list                   shipped scenarios and garment kinds
-    assistdress garment KIND --out DIR [--triangles N]
-    assistdress hw dry-run|play ...    see ``assistdress hw --help``
+assistdress run [SCENARIO] [--out DIR] [--no-video] [--gui] [--triangles N] [--seed N]
+assistdress check SCENARIO         parse and resolve a scenario without simulating
+assistdress list                   shipped scenarios and garment kinds
+assistdress garment KIND --out DIR [--triangles N]
+assistdress hw dry-run|play ...    see ``assistdress hw --help``
 """
 
 from __future__ import annotations
@@ -19,17 +19,28 @@ DEFAULT_SCENARIO = "robe-assisted"
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="assistdress", description="Simulated and robot-assisted dressing (Clegg et al. 2015).")
+    p = argparse.ArgumentParser(
+        prog="assistdress", description="Simulated and robot-assisted dressing (Clegg et al. 2015)."
+    )
     sub = p.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="simulate a scenario and write a run folder")
-    run.add_argument("scenario", nargs="?", default=DEFAULT_SCENARIO, help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
-    run.add_argument("--out", default="runs", help="parent folder of the run folder (default runs/)")
+    run.add_argument(
+        "scenario",
+        nargs="?",
+        default=DEFAULT_SCENARIO,
+        help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})",
+    )
+    run.add_argument(
+        "--out", default="runs", help="parent folder of the run folder (default runs/)"
+    )
     run.add_argument("--no-video", action="store_true", help="skip the MP4")
     run.add_argument("--gui", action="store_true", help="show PyBullet's GUI")
     run.add_argument("--triangles", type=int, help="override [garment].triangles")
     run.add_argument("--seed", type=int, help="override [scenario].seed")
-    run.add_argument("--no-feedback", action="store_true", help="ablation: Align moves straight at the feature")
+    run.add_argument(
+        "--no-feedback", action="store_true", help="ablation: Align moves straight at the feature"
+    )
     run.add_argument("--max-sim-s", type=float, help="stop after this many simulated seconds")
     run.add_argument("--quiet", action="store_true", help="no progress line")
     run.set_defaults(func=cmd_run)
@@ -45,7 +56,9 @@ def _parser() -> argparse.ArgumentParser:
     gar.add_argument("kind", help="robe, jacket, vest or shorts")
     gar.add_argument("--out", required=True, help="output folder")
     gar.add_argument("--triangles", type=int, default=2000)
-    gar.add_argument("--height-m", type=float, default=1.75, help="height of the person it is cut for")
+    gar.add_argument(
+        "--height-m", type=float, default=1.75, help="height of the person it is cut for"
+    )
     gar.set_defaults(func=cmd_garment)
 
     from hw.cli import add_hw_commands
@@ -59,12 +72,16 @@ def _scenario(args):
 
     sc = load_scenario(args.scenario)
     if getattr(args, "triangles", None):
-        sc = dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=args.triangles))
+        sc = dataclasses.replace(
+            sc, garment=dataclasses.replace(sc.garment, triangles=args.triangles)
+        )
     if getattr(args, "seed", None) is not None:
         sc = dataclasses.replace(sc, seed=args.seed)
     if getattr(args, "no_feedback", False):
         actions = tuple(
-            dataclasses.replace(a, params=tuple((k, False if k == "feedback" else v) for k, v in a.params))
+            dataclasses.replace(
+                a, params=tuple((k, False if k == "feedback" else v) for k, v in a.params)
+            )
             for a in sc.actions
         )
         sc = dataclasses.replace(sc, actions=actions, name=f"{sc.name}-nofeedback")
@@ -76,9 +93,18 @@ def cmd_run(args) -> int:
     from assistdress.runner import run_scenario
 
     sc = _scenario(args)
-    print(f"assistdress: running {sc.name} ({sc.garment.kind or sc.garment.file}, {sc.garment.triangles} triangles)", file=sys.stderr)
-    res = run_scenario(sc, out_root=args.out, gui=args.gui, video=False if args.no_video else None,
-                       quiet=args.quiet, max_sim_s=args.max_sim_s)
+    print(
+        f"assistdress: running {sc.name} ({sc.garment.kind or sc.garment.file}, {sc.garment.triangles} triangles)",
+        file=sys.stderr,
+    )
+    res = run_scenario(
+        sc,
+        out_root=args.out,
+        gui=args.gui,
+        video=False if args.no_video else None,
+        quiet=args.quiet,
+        max_sim_s=args.max_sim_s,
+    )
     print(summary_table(res.metrics))
     print(f"run folder: {res.folder}")
     if res.metrics["status"] not in ("ok", "stopped"):
@@ -90,10 +116,16 @@ def cmd_run(args) -> int:
 def cmd_check(args) -> int:
     from assistdress.build import build_models
 
+    from planners.action import action_class
+
     sc = _scenario(args)
     m = build_models(sc)
-    print(f"{sc.path}: ok: {len(sc.actions)} actions, garment {m.garment.name} "
-          f"({m.garment.n_triangles} triangles, {m.material.name}), assistant {sc.assistant.kind}")
+    for a in sc.actions:
+        action_class(a.type)
+    print(
+        f"{sc.path}: ok: {len(sc.actions)} actions, garment {m.garment.name} "
+        f"({m.garment.n_triangles} triangles, {m.material.name}), assistant {sc.assistant.kind}"
+    )
     return 0
 
 
@@ -116,10 +148,22 @@ def cmd_garment(args) -> int:
     from sim.garment import save_garment
     from sim.garments import GarmentSizing, make_garment
 
-    g = make_garment(args.kind, GarmentSizing.for_human(Human(BodyShape(args.height_m))), args.triangles)
+    g = make_garment(
+        args.kind, GarmentSizing.for_human(Human(BodyShape(args.height_m))), args.triangles
+    )
     obj, side = save_garment(g, Path(args.out) / f"{g.name}.obj")
-    print(json.dumps({"obj": str(obj), "features": str(side), "triangles": g.n_triangles,
-                      "vertices": len(g.vertices), "feature_names": sorted(g.features)}, indent=1))
+    print(
+        json.dumps(
+            {
+                "obj": str(obj),
+                "features": str(side),
+                "triangles": g.n_triangles,
+                "vertices": len(g.vertices),
+                "feature_names": sorted(g.features),
+            },
+            indent=1,
+        )
+    )
     return 0
 
 

@@ -20,14 +20,30 @@ DRESSED_THRESHOLD = 0.7
 
 LIMBS = {
     # limb: (tube region, opening loop, end loop, joint chain from distal to proximal)
-    "left_arm": ("left_sleeve", "left_armhole", "left_cuff",
-                 ("l_wrist_flexion", "l_elbow", "l_shoulder_flexion")),
-    "right_arm": ("right_sleeve", "right_armhole", "right_cuff",
-                  ("r_wrist_flexion", "r_elbow", "r_shoulder_flexion")),
-    "left_leg": ("left_leg", "waistband", "left_leg_opening",
-                 ("l_ankle_flexion", "l_knee", "l_hip_flexion")),
-    "right_leg": ("right_leg", "waistband", "right_leg_opening",
-                  ("r_ankle_flexion", "r_knee", "r_hip_flexion")),
+    "left_arm": (
+        "left_sleeve",
+        "left_armhole",
+        "left_cuff",
+        ("l_wrist_flexion", "l_elbow", "l_shoulder_flexion"),
+    ),
+    "right_arm": (
+        "right_sleeve",
+        "right_armhole",
+        "right_cuff",
+        ("r_wrist_flexion", "r_elbow", "r_shoulder_flexion"),
+    ),
+    "left_leg": (
+        "left_leg",
+        "waistband",
+        "left_leg_opening",
+        ("l_ankle_flexion", "l_knee", "l_hip_flexion"),
+    ),
+    "right_leg": (
+        "right_leg",
+        "waistband",
+        "right_leg_opening",
+        ("r_ankle_flexion", "r_knee", "r_hip_flexion"),
+    ),
 }
 
 
@@ -74,7 +90,9 @@ def enclosed(
     return len(occupied) >= min_coverage * bins
 
 
-def dressed_fraction(limb_points: np.ndarray, tube_vertices: np.ndarray, samples: int = 24) -> float:
+def dressed_fraction(
+    limb_points: np.ndarray, tube_vertices: np.ndarray, samples: int = 24
+) -> float:
     """Share of the limb polyline (distal to proximal) enclosed by the tube's cloth."""
     pts, tangents = polyline_samples(limb_points, samples)
     inside = [enclosed(p, t, tube_vertices) for p, t in zip(pts, tangents, strict=True)]
@@ -119,7 +137,10 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         if region not in garment.regions or end not in garment.features:
             continue
         tube = garment.regions[region]
-        hist = [dressed_fraction(_joint_points(human, q, chain), f[tube]) for q, f in zip(frame_q, frames, strict=True)]
+        hist = [
+            dressed_fraction(_joint_points(human, q, chain), f[tube])
+            for q, f in zip(frame_q, frames, strict=True)
+        ]
         final = frames[-1]
         pts = _joint_points(human, frame_q[-1], chain)
         distal, proximal = pts[0], pts[-1]

@@ -9,16 +9,27 @@ def summary_table(m: dict) -> str:
         ("scenario", m["scenario"]),
         ("status", m["status"] + (f" ({m['reason']})" if m.get("reason") else "")),
         ("triangles", m["triangles"]),
-        ("simulated", f"{m['simulated_s']:.2f} s in {m['steps']} steps of {m['time_step_s']:.5f} s"),
-        ("wall time", f"{m['wall_s']:.1f} s (cloth {m['cloth_sim_s']:.1f} s, control {m['control_s']:.1f} s, "
-                      f"render {m['render_s']:.1f} s)"),
+        (
+            "simulated",
+            f"{m['simulated_s']:.2f} s in {m['steps']} steps of {m['time_step_s']:.5f} s",
+        ),
+        (
+            "wall time",
+            f"{m['wall_s']:.1f} s (cloth {m['cloth_sim_s']:.1f} s, control {m['control_s']:.1f} s, "
+            f"render {m['render_s']:.1f} s)",
+        ),
         ("cloth step", f"{m['ms_per_step']:.1f} ms"),
         ("control / cloth", f"{100 * m['control_share_of_sim']:.1f}%"),
         ("actions", f"{m['actions']} ({m['actions_failed']} failed)"),
     ]
     for limb, d in m.get("limbs", {}).items():
-        rows.append((limb, f"{100 * d['dressed_fraction']:.0f}% in ({'dressed' if d['dressed'] else 'not dressed'}), "
-                           f"opening {d['opening_to_proximal_joint_m']:.2f} m from the joint"))
+        rows.append(
+            (
+                limb,
+                f"{100 * d['dressed_fraction']:.0f}% in ({'dressed' if d['dressed'] else 'not dressed'}), "
+                f"opening {d['opening_to_proximal_joint_m']:.2f} m from the joint",
+            )
+        )
     if "all_limbs_dressed" in m:
         rows.append(("dressed", "yes" if m["all_limbs_dressed"] else "no"))
     if "collar_behind_neck" in m:
@@ -27,10 +38,20 @@ def summary_table(m: dict) -> str:
         rows.append(("largest edge strain", f"{100 * m['max_edge_strain']:.1f}%"))
     fp = m.get("final_penetration", {})
     if fp:
-        rows.append(("cloth inside body", f"max {1000 * fp['max_m']:.1f} mm, {100 * fp['fraction_over_5mm']:.2f}% of vertices > 5 mm"))
+        rows.append(
+            (
+                "cloth inside body",
+                f"max {1000 * fp['max_m']:.1f} mm, {100 * fp['fraction_over_5mm']:.2f}% of vertices > 5 mm",
+            )
+        )
     if "assistant" in m:
         a = m["assistant"]
-        rows.append(("assistant", f"peak {a['effector']} speed {a['peak_tool_speed_mps']:.2f} m/s, "
-                                  f"closest to head {a['closest_to_head_m']:.2f} m"))
+        rows.append(
+            (
+                "assistant",
+                f"peak {a['effector']} speed {a['peak_tool_speed_mps']:.2f} m/s, "
+                f"closest to head {a['closest_to_head_m']:.2f} m",
+            )
+        )
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)

@@ -64,6 +64,7 @@ class Progress:
         self.stream = stream or sys.stderr
         self.t0 = time.perf_counter()
         self.last = -1e9
+        self.last_line = -1e9
 
     def update(self, sim_t: float, action: str, steps: int, force: bool = False) -> None:
         now = time.perf_counter()
@@ -75,8 +76,12 @@ class Progress:
         eta = wall / frac * (1 - frac) if frac > 0.01 else float("nan")
         ms = 1000 * wall / max(steps, 1)
         eta_s = "?" if np.isnan(eta) else f"{eta / 60:.0f}m{eta % 60:02.0f}s"
+        end = "\r" if getattr(self.stream, "isatty", lambda: False)() else "\n"
+        if end == "\n" and not force and now - self.t0 > 0 and now - self.last_line < 10.0:
+            return
+        self.last_line = now
         self.stream.write(
-            f"\r[{self.name}] t={sim_t:6.2f}/{self.total:.1f}s {100 * frac:3.0f}% | {action:<28.28} "
+            f"{end}[{self.name}] t={sim_t:6.2f}/{self.total:.1f}s {100 * frac:3.0f}% | {action:<28.28} "
             f"| {ms:5.1f} ms/step | eta {eta_s}   "
         )
         self.stream.flush()
@@ -139,29 +144,60 @@ def run_scenario(
     log.addHandler(handler)
     log.setLevel(logging.INFO)
     try:
-        return _run(sc, folder, gui, video, quiet, max_sim_s, wall0, World, SimulationBlowUp,
-                    Camera, VideoWriter, render_frame)
+        return _run(
+            sc,
+            folder,
+            gui,
+            video,
+            quiet,
+            max_sim_s,
+            wall0,
+            World,
+            SimulationBlowUp,
+            Camera,
+            VideoWriter,
+            render_frame,
+        )
     finally:
         log.removeHandler(handler)
         handler.close()
 
 
-def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, World, SimulationBlowUp, Camera,
-         VideoWriter, render_frame) -> RunResult:
+def _run(
+    sc,
+    folder,
+    gui,
+    video,
+    quiet,
+    max_sim_s,
+    wall0,
+    World,
+    SimulationBlowUp,
+    Camera,
+    VideoWriter,
+    render_frame,
+) -> RunResult:
     try:
         atomic_write(folder / "scenario.toml", Path(sc.path).read_text())
     except OSError:
         pass
     atomic_write(folder / "scenario.resolved.json", json.dumps(_jsonable(sc), indent=1))
     models = build_models(sc)
+    for spec in sc.actions:  # refuse unimplemented actions before simulating anything
+        action_class(spec.type)
     g = models.garment
     node_mass = models.material.mass_per_area * g.area() / len(g.vertices)
     dt = sc.sim.time_step_s or models.material.stable_time_step(node_mass)
     substeps = max(1, int(round((1.0 / sc.sim.control_rate_hz) / dt)))
     control_dt = substeps * dt
     frame_every = max(1, int(round((1.0 / sc.sim.frame_rate_hz) / control_dt)))
-    log.info("scenario %s: %d triangles, dt=%.5f s, %d substeps per control step",
-             sc.name, g.n_triangles, dt, substeps)
+    log.info(
+        "scenario %s: %d triangles, dt=%.5f s, %d substeps per control step",
+        sc.name,
+        g.n_triangles,
+        dt,
+        substeps,
+    )
 
     timing = {"cloth_sim_s": 0.0, "control_s": 0.0, "render_s": 0.0, "setup_s": 0.0}
     records, traj, cloth_frames, frame_times, health_log = [], {}, [], [], []
@@ -169,8 +205,12 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, World, SimulationBlowU
     t_setup = time.perf_counter()
     world = World(gui=gui, time_step=dt)
     writer = None
-    cam = Camera(sc.sim.camera_target, sc.sim.camera_distance_m, sc.sim.camera_yaw_deg,
-                 sc.sim.camera_pitch_deg)
+    cam = Camera(
+        sc.sim.camera_target,
+        sc.sim.camera_distance_m,
+        sc.sim.camera_yaw_deg,
+        sc.sim.camera_pitch_deg,
+    )
     want_video = sc.sim.video if video is None else video
     progress = None if quiet else Progress(sc.name, min(expected_duration(sc), max_sim_s or 1e9))
     ctx = None
@@ -223,9 +263,13 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, World, SimulationBlowU
                 record()
                 h = world.check_health(ctx.cloth.positions(), control_dt)
                 if step_i % 30 == 0:
-                    health_log.append({"t": round(ctx.time, 3), **{k: round(v, 5) for k, v in h.items()}})
+                    health_log.append(
+                        {"t": round(ctx.time, 3), **{k: round(v, 5) for k, v in h.items()}}
+                    )
                 if progress:
-                    progress.update(ctx.time, f"{ai + 1}/{len(sc.actions)} {spec.type}", world.steps)
+                    progress.update(
+                        ctx.time, f"{ai + 1}/{len(sc.actions)} {spec.type}", world.steps
+                    )
                 if max_sim_s is not None and ctx.time >= max_sim_s:
                     stop = True
                     if action.record.status == "running":
@@ -233,8 +277,14 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, World, SimulationBlowU
                     break
                 if done:
                     break
-            log.info("t=%.3f end action %d: %s (%s) %s", ctx.time, ai, spec.type,
-                     action.record.status, action.record.reason)
+            log.info(
+                "t=%.3f end action %d: %s (%s) %s",
+                ctx.time,
+                ai,
+                spec.type,
+                action.record.status,
+                action.record.reason,
+            )
             if stop:
                 status, reason = "stopped", f"stopped at {max_sim_s} s simulated (max_sim_s)"
                 break
@@ -253,8 +303,23 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, World, SimulationBlowU
             progress.done()
         if writer is not None:
             writer.close()
-        result = _write_outputs(sc, folder, models, ctx, world, records, traj, cloth_frames,
-                                frame_times, health_log, timing, status, reason, wall0, dt)
+        result = _write_outputs(
+            sc,
+            folder,
+            models,
+            ctx,
+            world,
+            records,
+            traj,
+            cloth_frames,
+            frame_times,
+            health_log,
+            timing,
+            status,
+            reason,
+            wall0,
+            dt,
+        )
         world.close()
     return result
 
@@ -279,19 +344,42 @@ def _advance(ctx, world, substeps: int, timing: dict) -> None:
     ctx.time = world.time
 
 
-def _write_outputs(sc, folder, models, ctx, world, records, traj, cloth_frames, frame_times,
-                   health_log, timing, status, reason, wall0, dt) -> RunResult:
+def _write_outputs(
+    sc,
+    folder,
+    models,
+    ctx,
+    world,
+    records,
+    traj,
+    cloth_frames,
+    frame_times,
+    health_log,
+    timing,
+    status,
+    reason,
+    wall0,
+    dt,
+) -> RunResult:
     g = models.garment
     for name, data in traj.items():
         atomic_write(folder / "trajectories" / f"{name}.json", json.dumps(data))
-    if ctx is not None and "assistant" in ctx.actors and not hasattr(ctx.actors["assistant"].model, "shape"):
+    if (
+        ctx is not None
+        and "assistant" in ctx.actors
+        and not hasattr(ctx.actors["assistant"].model, "shape")
+    ):
         _write_robot_trajectory(folder, ctx.actors["assistant"].model, traj["assistant"])
     if cloth_frames:
         import io
 
         buf = io.BytesIO()
-        np.savez_compressed(buf, times=np.array(frame_times), positions=np.stack(cloth_frames),
-                            faces=g.faces.astype(np.int32))
+        np.savez_compressed(
+            buf,
+            times=np.array(frame_times),
+            positions=np.stack(cloth_frames),
+            faces=g.faces.astype(np.int32),
+        )
         atomic_write(folder / "cloth.npz", buf.getvalue())
     atomic_write(folder / "actions.json", json.dumps([r.as_dict() for r in records], indent=1))
     wall = time.perf_counter() - wall0
@@ -325,7 +413,9 @@ def _write_outputs(sc, folder, models, ctx, world, records, traj, cloth_frames, 
         "health": health_log[-1] if health_log else {},
     }
     if ctx is not None and cloth_frames:
-        metrics.update(M.scenario_metrics(ctx, models, np.stack(cloth_frames), np.array(frame_times), traj))
+        metrics.update(
+            M.scenario_metrics(ctx, models, np.stack(cloth_frames), np.array(frame_times), traj)
+        )
     atomic_write(folder / "metrics.json", json.dumps(metrics, indent=1))
     if ctx is not None and cloth_frames:
         M.write_plots(folder, metrics)

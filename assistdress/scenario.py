@@ -20,7 +20,11 @@ SHIPPED = resources.files("assistdress") / "scenarios"
 
 ACTION_KEYS: dict[str, dict[str, tuple]] = {
     # type -> key -> (python types, required, default)
-    "grip": {"actor": (str, False, "human"), "effector": (str, True, None), "feature": (str, True, None)},
+    "grip": {
+        "actor": (str, False, "human"),
+        "effector": (str, True, None),
+        "feature": (str, True, None),
+    },
     "release": {"actor": (str, False, "human"), "effector": (str, True, None)},
     "track": {"duration_s": ((int, float), True, None), "actors": (list, False, None)},
     "idle": {"duration_s": ((int, float), True, None)},
@@ -74,13 +78,17 @@ class _Table:
                 raise ScenarioError(f"{self.file}: {self.where}: missing key {key!r} ({expected})")
             return default
         value = self.data[key]
-        if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
+        if isinstance(value, bool) and bool not in (
+            types if isinstance(types, tuple) else (types,)
+        ):
             raise self.err(key, expected or _type_name(types), value)
         if not isinstance(value, types):
             raise self.err(key, expected or _type_name(types), value)
         return value
 
-    def number(self, key: str, default: float | None, lo: float, hi: float, required=False) -> float:
+    def number(
+        self, key: str, default: float | None, lo: float, hi: float, required=False
+    ) -> float:
         expected = f"a number within {lo:g}..{hi:g}"
         v = self.get(key, (int, float), default, required, expected)
         if v is None:
@@ -91,7 +99,9 @@ class _Table:
 
     def vector(self, key: str, n: int, default) -> tuple[float, ...]:
         v = self.get(key, list, default, expected=f"a list of {n} numbers")
-        if len(v) != n or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in v):
+        if len(v) != n or not all(
+            isinstance(x, int | float) and not isinstance(x, bool) for x in v
+        ):
             raise self.err(key, f"a list of {n} numbers", v)
         return tuple(float(x) for x in v)
 
@@ -104,7 +114,9 @@ class _Table:
 
     def table(self, key: str) -> _Table:
         self.used.add(key)
-        return _Table(self.data.get(key, {}), f"{self.where}.{key}" if self.where != "" else key, self.file)
+        return _Table(
+            self.data.get(key, {}), f"{self.where}.{key}" if self.where != "" else key, self.file
+        )
 
     def done(self) -> None:
         unknown = sorted(set(self.data) - self.used)
@@ -117,7 +129,14 @@ class _Table:
 
 def _type_name(types) -> str:
     types = types if isinstance(types, tuple) else (types,)
-    names = {int: "an integer", float: "a number", str: "a string", list: "a list", bool: "true or false", dict: "a table"}
+    names = {
+        int: "an integer",
+        float: "a number",
+        str: "a string",
+        list: "a list",
+        bool: "true or false",
+        dict: "a table",
+    }
     return " or ".join(names.get(t, t.__name__) for t in types)
 
 
@@ -163,6 +182,9 @@ class KeyframeSpec:
 @dataclass(frozen=True)
 class MotionSpec:
     keyframes: tuple[KeyframeSpec, ...] = ()
+    bvh: Path | None = None  # a mocap file instead of keyframes
+    bvh_fps: float = 30.0
+    bvh_map: tuple[tuple[str, str], ...] = ()  # our segment -> BVH joint name
 
 
 @dataclass(frozen=True)
@@ -208,8 +230,13 @@ class Scenario:
     sim: SimSpec = field(default_factory=SimSpec)
 
 
-def _motion(t: _Table) -> MotionSpec:
+def _motion(t: _Table, base_dir: Path) -> MotionSpec:
+    bvh = t.get("bvh", str, None, expected="a BVH file path, relative to the scenario file")
+    bvh_fps = t.number("bvh_fps", 30.0, 1.0, 240.0)
+    bvh_map = t.get("bvh_map", dict, {}, expected="a table of segment = BVH joint name")
     frames = t.get("keyframes", list, [], expected="a list of keyframe tables")
+    if bvh is not None and frames:
+        raise ScenarioError(f"{t.file}: {t.where}: give either keyframes or bvh, not both")
     out = []
     last = -1.0
     for i, kf in enumerate(frames):
@@ -224,9 +251,20 @@ def _motion(t: _Table) -> MotionSpec:
             if not isinstance(v, int | float) or isinstance(v, bool):
                 raise k.err(f"joints.{name}", "a number", v)
         k.done()
-        out.append(KeyframeSpec(time_s, tuple((n, float(v)) for n, v in deg.items()), tuple((n, float(v)) for n, v in m.items())))
+        out.append(
+            KeyframeSpec(
+                time_s,
+                tuple((n, float(v)) for n, v in deg.items()),
+                tuple((n, float(v)) for n, v in m.items()),
+            )
+        )
     t.done()
-    return MotionSpec(tuple(out))
+    return MotionSpec(
+        tuple(out),
+        (base_dir / bvh).resolve() if bvh else None,
+        bvh_fps,
+        tuple((str(k), str(v)) for k, v in bvh_map.items()),
+    )
 
 
 def _reach(t: _Table) -> tuple[tuple[str, str], ...]:
@@ -292,7 +330,9 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     kind = g.get("kind", str, None)
     gfile = g.get("file", str, None)
     if (kind is None) == (gfile is None):
-        raise ScenarioError(f"{file}: [garment]: give exactly one of 'kind' (robe, jacket, vest, shorts) or 'file' (an OBJ)")
+        raise ScenarioError(
+            f"{file}: [garment]: give exactly one of 'kind' (robe, jacket, vest, shorts) or 'file' (an OBJ)"
+        )
     if kind is not None and kind not in ("robe", "jacket", "vest", "shorts"):
         raise g.err("kind", "one of 'robe', 'jacket', 'vest', 'shorts'", kind)
     tri = g.get("triangles", int, 2000, expected="an integer within 50..200000")
@@ -313,7 +353,9 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     akind = a.choice("kind", ("none", "human", "robot"), "none")
     robot = a.get("robot", str, None)
     if akind == "robot" and robot is None:
-        raise ScenarioError(f"{file}: [assistant]: kind = 'robot' needs robot = 'ur5e' or 'open-manipulator-x'")
+        raise ScenarioError(
+            f"{file}: [assistant]: kind = 'robot' needs robot = 'ur5e' or 'open-manipulator-x'"
+        )
     home = a.get("home_deg", list, None)
     if home is not None and not all(isinstance(x, int | float) for x in home):
         raise a.err("home_deg", "a list of joint angles in degrees", home)
@@ -329,12 +371,12 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     )
     am = a.table("motion")
     am.where = "[assistant.motion]"
-    assistant_motion = _motion(am)
+    assistant_motion = _motion(am, path.parent)
     a.done()
 
     m = top.table("motion")
     m.where = "[motion]"
-    human_motion = _motion(m)
+    human_motion = _motion(m, path.parent)
 
     s = top.table("simulation")
     s.where = "[simulation]"

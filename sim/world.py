@@ -117,8 +117,14 @@ class Grip:
     gripped vertices sit inside the hand), and the simulation blows up.
     """
 
-    def __init__(self, vertices: np.ndarray, body: KinematicBody | None, link: int,
-                 uids: list[int], proxy: int | None):
+    def __init__(
+        self,
+        vertices: np.ndarray,
+        body: KinematicBody | None,
+        link: int,
+        uids: list[int],
+        proxy: int | None,
+    ):
         self.vertices = vertices
         self.body = body
         self.link = link
