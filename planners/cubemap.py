@@ -26,7 +26,7 @@ Example:
     >>> v = np.array([[1, -1, -1], [1, 1, -1], [1, 0, 1]], float)
     >>> f = np.array([[0, 2, 1]])
     >>> fb = CubeMapFeedback(8).feedback(np.zeros(3), v, f, np.ones(3), np.array([0.0, 1, 1]))
-    >>> fb.direction[0] > 0.5, fb.hit_count > 0
+    >>> bool(fb.direction[0] > 0.5), fb.hit_count > 0
     (True, True)
 """
 

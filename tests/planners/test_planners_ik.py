@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from humans.body import Human
+from planners.chain import as_indices
 from planners.ik import (
     Anchor,
     CollisionFreeIK,
@@ -13,7 +14,6 @@ from planners.ik import (
     orientation_goal,
     stretch_goals,
 )
-from planners.chain import as_indices
 from robots.models import get_robot
 
 L_ARM = [
@@ -256,8 +256,9 @@ def test_ur5e_avoids_obstacle_spheres(ur5e):
     start = ur5e.tool_pose(ur5e.home)[:3, 3]
     goal = start + np.array([0.0, 0.0, -0.2])
     obst = SphereObstacles(np.array([start + np.array([0.0, 0.0, -0.1])]), np.array([0.05]))
-    res = ik.solve(ur5e.home, range(6), [PositionTarget(ur5e.tool_link, point, goal)],
-                   obstacles=obst)
+    res = ik.solve(
+        ur5e.home, range(6), [PositionTarget(ur5e.tool_link, point, goal)], obstacles=obst
+    )
     c = tree.sphere_centers(tree.fk(res.q))
     gap = np.linalg.norm(c - obst.centers[0], axis=1) - tree.sphere_radius - 0.05
     assert gap.min() >= -1e-4

@@ -68,13 +68,22 @@ def test_same_seed_same_path_different_seed_differs():
 
 def test_speed_limits_and_ramps():
     vmax = np.array([0.5, 2.0])
-    path = plan_path(wall_world, [0.1, 0.1], [0.9, 0.1], np.zeros(2), np.ones(2), seed=1,
-                     max_speed=vmax)
+    path = plan_path(
+        wall_world, [0.1, 0.1], [0.9, 0.1], np.zeros(2), np.ones(2), seed=1, max_speed=vmax
+    )
     speed = np.abs(np.diff(path.positions, axis=0)) / np.diff(path.times)[:, None]
     assert np.all(speed <= vmax * (1 + 1e-9))
     assert np.all(np.diff(path.times) > 0) and path.times[0] == 0.0
-    ramped = plan_path(wall_world, [0.1, 0.1], [0.9, 0.1], np.zeros(2), np.ones(2), seed=1,
-                       max_speed=vmax, max_accel=2.0)
+    ramped = plan_path(
+        wall_world,
+        [0.1, 0.1],
+        [0.9, 0.1],
+        np.zeros(2),
+        np.ones(2),
+        seed=1,
+        max_speed=vmax,
+        max_accel=2.0,
+    )
     assert ramped.duration_s > path.duration_s
     v = np.abs(np.diff(ramped.positions, axis=0)) / np.diff(ramped.times)[:, None]
     assert v[0].max() < 0.5 * v.max(axis=0).max()  # starts slowly
@@ -110,8 +119,15 @@ def test_hand_across_torso_goes_around(arm_case):
     tree = h.tree
     straight = np.linspace(a, b, 400)
     assert not exact_check(straight).all()  # the direct interpolation hits the body
-    path = plan_path(planner_check, a, b, tree.lower[idx], tree.upper[idx], seed=1,
-                     max_speed=tree.max_velocity[idx])
+    path = plan_path(
+        planner_check,
+        a,
+        b,
+        tree.lower[idx],
+        tree.upper[idx],
+        seed=1,
+        max_speed=tree.max_velocity[idx],
+    )
     assert path.method == "rrt"
     dense = densify(path.positions, 0.002)
     assert exact_check(dense).all()
@@ -140,8 +156,15 @@ def test_smoothed_path_has_no_jitter(arm_case):
     """Second differences of the smoothed path are small next to its step size."""
     h, idx, a, b, planner_check, _ = arm_case
     tree = h.tree
-    path = plan_path(planner_check, a, b, tree.lower[idx], tree.upper[idx], seed=2,
-                     max_speed=tree.max_velocity[idx])
+    path = plan_path(
+        planner_check,
+        a,
+        b,
+        tree.lower[idx],
+        tree.upper[idx],
+        seed=2,
+        max_speed=tree.max_velocity[idx],
+    )
     P = path.positions
     step = np.linalg.norm(np.diff(P, axis=0), axis=1)
     turn = np.linalg.norm(np.diff(P, 2, axis=0), axis=1)
