@@ -91,7 +91,7 @@ ROBE = TorsoStyle(
     "robe",
     hem_z_offset=-0.35,
     ease=0.07,
-    front_gap=0.30,
+    front_gap=0.80,
     sleeves=True,
     armhole_depth=0.22,
     cuff_ease=0.04,

@@ -1,0 +1,135 @@
+"""Align: bring an end effector through a garment opening with cloth feedback (paper 5.1).
+
+Every control step:
+
+1. render the cloth from the end effector into a cube map coloured by the two-layer
+   geodesic distance to the feature (:mod:`planners.cubemap`, :mod:`planners.geodesic`);
+   the direction of the smallest visible distance is ``d``;
+2. set the target ``p_hat = p + alpha d`` (Eq. 2);
+3. solve the collision-free IK (Eq. 1) with the orientation term (Eq. 3) and joint-speed
+   limits (Eq. 4), the reference pose being the pose at the start of the alignment;
+4. succeed when the segment from the effector's parent joint to its centre crosses the
+   feature's best-fit plane inside its projected polygon.
+
+With ``feedback = false`` (the paper's ablation) ``d`` points straight at the feature's
+centroid. A time limit ends a failed alignment with a recorded failure.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from planners.action import Action
+from planners.geometry import segment_crosses_loop
+from planners.limbs import limb_joints
+
+
+def geodesic_field(ctx, feature: str, side: str | None, layer: str = "inner"):
+    """The (cached) two-layer geodesic field of ``feature`` on the rest garment."""
+    from planners.geodesic import TwoLayerMesh
+
+    key = ("geodesic", feature, side, layer)
+    if key not in ctx.fields:
+        g = ctx.garment
+        mesh = ctx.fields.get("two_layer_mesh")
+        if mesh is None:
+            mesh = ctx.fields["two_layer_mesh"] = TwoLayerMesh(g.vertices, g.faces)
+        mask = g.region(side) if side else None
+        ctx.fields[key] = mesh.field(
+            g.feature(feature).vertices, layer=layer, allowed_first_step=mask
+        )
+    return ctx.fields[key]
+
+
+class Align(Action):
+    """``Align(effector, feature)``."""
+
+    def start(self, ctx) -> None:
+        from planners.cubemap import CubeMapFeedback
+        from planners.ik import CollisionFreeIK
+
+        self.actor = ctx.actor(self.param("actor"))
+        self.eff = self.actor.effector(self.param("effector"))
+        self.feature = ctx.garment.feature(self.param("feature"))
+        self.feedback_on = bool(self.param("feedback", True))
+        self.alpha = float(self.param("step_size_m"))
+        self.deadline = ctx.time + float(self.param("time_limit_s"))
+        t = time.perf_counter()
+        self.field = geodesic_field(ctx, self.param("feature"), self.param("side"))
+        self.field_ms = 1000 * (time.perf_counter() - t)
+        self.cube = ctx.fields.setdefault("cubemap", CubeMapFeedback(resolution=32))
+        self.active = limb_joints(self.actor.tree, self.eff.name)
+        self.q_ref = self.actor.q.copy()
+        self.ik = CollisionFreeIK(self.actor.tree, self.actor.pairs, base=self.actor.base)
+        self.timing = {"feedback_ms": 0.0, "ik_ms": 0.0, "steps": 0}
+        self.record.details = {
+            "feedback": self.feedback_on,
+            "geodesic_setup_ms": round(self.field_ms, 2),
+        }
+
+    def _direction(self, ctx, p: np.ndarray, cloth: np.ndarray):
+        centroid = cloth[self.feature.vertices].mean(axis=0)
+        straight = centroid - p
+        straight /= max(np.linalg.norm(straight), 1e-9)
+        if not self.feedback_on:
+            return straight, float("nan")
+        fb = self.cube.feedback(p, cloth, ctx.garment.faces, self.field.inner, self.field.outer)
+        if fb.direction is None or not np.isfinite(fb.distance):
+            return straight, float("nan")
+        return fb.direction, float(fb.distance)
+
+    def update(self, ctx) -> bool:
+        from planners.ik import PositionTarget, orientation_goal
+
+        a = self.actor
+        cloth = ctx.cloth.positions()
+        T = a.fk()
+        p = T[self.eff.link, :3, :3] @ self.eff.center + T[self.eff.link, :3, 3]
+        parent = T[self.eff.parent_joint_link, :3, 3]
+        loop = cloth[self.feature.vertices]
+        if segment_crosses_loop(parent, p, loop):
+            self.record.details.update(self._summary())
+            return self.finish(ctx)
+        if ctx.time >= self.deadline:
+            self.record.details.update(self._summary())
+            return self.finish(ctx, "failed", f"time limit {self.param('time_limit_s')} s reached")
+        t0 = time.perf_counter()
+        d, dist = self._direction(ctx, p, cloth)
+        t1 = time.perf_counter()
+        target = p + self.alpha * d  # Eq. 2
+        res = self.ik.solve(
+            a.q,
+            self.active,
+            [PositionTarget(self.eff.link, self.eff.center, target, weight=1e4)],
+            q_ref=self.q_ref,
+            directions=[orientation_goal(self.eff.link, self.eff.center, self.eff.tip, d, 0.05)],
+            dt=ctx.control_dt,
+        )
+        t2 = time.perf_counter()
+        a.command(res.q)
+        self.timing["feedback_ms"] += 1000 * (t1 - t0)
+        self.timing["ik_ms"] += 1000 * (t2 - t1)
+        self.timing["steps"] += 1
+        self.record.steps.append(
+            {
+                "t": round(ctx.time, 4),
+                "target": np.round(target, 4).tolist(),
+                "direction": np.round(d, 4).tolist(),
+                "geodesic_distance_m": None if np.isnan(dist) else round(dist, 4),
+                "distance_to_feature_m": round(float(np.linalg.norm(loop.mean(axis=0) - p)), 4),
+            }
+        )
+        return False
+
+    def _summary(self) -> dict:
+        n = max(self.timing["steps"], 1)
+        return {
+            "control_steps": self.timing["steps"],
+            "feedback_ms_per_step": round(self.timing["feedback_ms"] / n, 3),
+            "ik_ms_per_step": round(self.timing["ik_ms"] / n, 3),
+        }
+
+
+ACTION = Align

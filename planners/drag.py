@@ -1,0 +1,63 @@
+"""Drag: one end effector drags the cloth along a list of body parts (paper 5.2).
+
+Path nodes are the parent joints of the named segments, offset just off the limb's
+surface (by the limb's radius plus ``offset_m``, away from the torso), so that the
+begin and end states of each RRT leg are collision-free. Each node gives one IK
+keyframe of the dragging arm; RRT with shortcutting and smoothing joins them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planners.limbs import limb_joints, plan_through
+from planners.traversal import FollowPath, solve_keyframe
+
+
+def path_nodes(actor, bodies, offset: float) -> list[np.ndarray]:
+    """World points just off the surface at each segment's parent joint."""
+    tree = actor.tree
+    T = actor.fk()
+    torso = T[tree.body_link("torso"), :3, 3] if "torso" in tree.bodies else T[0, :3, 3]
+    nodes = []
+    for body in bodies:
+        first = min(i for i, b in enumerate(tree.bodies) if b == body)
+        link = tree.body_link(body)
+        joint = T[first, :3, 3]
+        caps = tree.links[link].capsules
+        radius = caps[0].radius if caps else 0.04
+        axis = (
+            T[link, :3, :3] @ (np.array(caps[0].b) - np.array(caps[0].a)) if caps else np.zeros(3)
+        )
+        axis = axis / max(np.linalg.norm(axis), 1e-9)
+        away = joint - torso
+        away = away - (away @ axis) * axis
+        away[2] = max(away[2], 0.0) + 0.3 * np.linalg.norm(away)  # a little over the top
+        away /= max(np.linalg.norm(away), 1e-9)
+        nodes.append(joint + (radius + offset) * away)
+    return nodes
+
+
+class Drag(FollowPath):
+    """``Drag(effector, {B_i})``."""
+
+    def plan(self, ctx):
+        a = ctx.actor(self.param("actor"))
+        eff = a.effector(self.param("effector"))
+        nodes = path_nodes(a, self.param("along"), float(self.param("offset_m")))
+        active = limb_joints(a.tree, eff.name)
+        from planners.ik import PositionTarget
+
+        keys = []
+        saved = a.q.copy()
+        for node in nodes:
+            q = solve_keyframe(a, active, [PositionTarget(eff.link, eff.center, node)])
+            keys.append(q)
+            a.q = q  # warm-start the next keyframe from this one
+        a.q = saved
+        path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
+        self.record.details = {"nodes": [np.round(n, 3).tolist() for n in nodes], "legs": methods}
+        return a, path
+
+
+ACTION = Drag

@@ -1,0 +1,49 @@
+"""Traversal actions share this: plan a feed-forward joint path at the start, then follow it.
+
+Paper section 5.2: "unlike alignment, the feedback from the state of cloth does not play
+an important role during traversal. We therefore use a feed-forward controller that plans
+the joint trajectory for the entire action at the beginning of the traversal."
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from planners.action import Action
+from planners.limbs import JointPath
+
+
+class FollowPath(Action):
+    """Base for actions that follow a :class:`JointPath` planned in :meth:`plan`."""
+
+    def plan(self, ctx) -> tuple[object, JointPath]:
+        raise NotImplementedError
+
+    def start(self, ctx) -> None:
+        self.actor, self.path = self.plan(ctx)
+        self.t0 = ctx.time
+        self.record.details.setdefault("planned_duration_s", round(self.path.duration, 3))
+
+    def update(self, ctx) -> bool:
+        tau = ctx.time + ctx.control_dt - self.t0
+        self.actor.command(self.path.at(tau))
+        if tau >= self.path.duration - 1e-9:
+            return self.finish(ctx)
+        return False
+
+
+def solve_keyframe(actor, active, targets, **kwargs) -> np.ndarray:
+    """A collision-free IK keyframe (Eq. 1) with a few mm of clearance so RRT can start there.
+
+    Raises:
+        RuntimeError: when no pose meets the targets within 3 cm.
+    """
+    from planners.ik import CollisionFreeIK
+
+    ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=0.005)
+    res = ik.solve(actor.q, active, targets, **kwargs)
+    if not res.success and res.position_error > 0.03:
+        raise RuntimeError(
+            f"no keyframe pose: {res.message} ({100 * res.position_error:.1f} cm off)"
+        )
+    return res.q
