@@ -282,7 +282,7 @@ def capsule_specs(tree):
 def build_context(sc: Scenario, models: Models, world, control_dt: float) -> DressingContext:
     """Load the bodies and the cloth into ``world`` and return the actions' context."""
     h = models.human
-    body = world.add_kinematic("human", h.urdf("human"), capsule_specs(h.tree))
+    body = world.add_kinematic("human", h.urdf("human"), capsule_specs(h.tree), joint_order=h.tree.joint_names)
     body.set_state(models.human_q0)
     actors = {
         "human": Actor(
@@ -302,7 +302,10 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         a = models.assistant
         if isinstance(a, Human):
             abody = world.add_kinematic(
-                "assistant", a.urdf("assistant", (0.55, 0.62, 0.8, 1.0)), capsule_specs(a.tree)
+                "assistant",
+                a.urdf("assistant", (0.55, 0.62, 0.8, 1.0)),
+                capsule_specs(a.tree),
+                joint_order=a.tree.joint_names,
             )
             pairs = a.collision_pairs
         else:
@@ -313,6 +316,7 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
                 capsule_specs(a.tree),
                 tuple(pos),
                 np.radians(sc.assistant.yaw_deg),
+                joint_order=a.tree.joint_names,
             )
             pairs = a.tree.collision_pairs(a.home)
         abody.set_state(models.assistant_q0)

@@ -23,7 +23,7 @@ import numpy as np
 
 from planners.action import Action
 from planners.geometry import segment_crosses_loop
-from planners.limbs import limb_joints
+from planners.limbs import limb_joints, spine_joints
 
 
 def geodesic_field(ctx, feature: str, side: str | None, layer: str = "inner"):
@@ -60,9 +60,17 @@ class Align(Action):
         self.field = geodesic_field(ctx, self.param("feature"), self.param("side"))
         self.field_ms = 1000 * (time.perf_counter() - t)
         self.cube = ctx.fields.setdefault("cubemap", CubeMapFeedback(resolution=32))
-        self.active = limb_joints(self.actor.tree, self.eff.name)
+        tree = self.actor.tree
+        self.active = limb_joints(tree, self.eff.name)
+        weights = np.ones(tree.n)
+        if self.eff.name.endswith("hand"):
+            # The torso may twist and bend to help the hand, but prefers not to (paper 5.1:
+            # the reference pose stabilises the joints the task does not need).
+            spine = spine_joints(tree)
+            self.active += spine
+            weights[tree.indices(spine)] = 20.0
         self.q_ref = self.actor.q.copy()
-        self.ik = CollisionFreeIK(self.actor.tree, self.actor.pairs, base=self.actor.base)
+        self.ik = CollisionFreeIK(tree, self.actor.pairs, base=self.actor.base, weights=weights)
         self.timing = {"feedback_ms": 0.0, "ik_ms": 0.0, "steps": 0}
         self.record.details = {
             "feedback": self.feedback_on,

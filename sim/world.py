@@ -45,18 +45,29 @@ class BlowUpLimits:
 
 
 class KinematicBody:
-    """A multibody driven kinematically: joint positions *and* velocities every step."""
+    """A multibody driven kinematically: joint positions *and* velocities every step.
 
-    def __init__(self, world: World, uid: int, name: str, capsules: list[CapsuleSpec]) -> None:
+    Joint vectors and link indices are in the caller's order (``joint_order``, the URDF's
+    joint names): PyBullet numbers the joints of a tree depth-first, which differs from
+    the order of a URDF whose limbs are interleaved, so every access goes through a map.
+    """
+
+    def __init__(self, world: World, uid: int, name: str, capsules: list[CapsuleSpec],
+                 joint_order: tuple[str, ...] | None = None) -> None:
         self._world = world
         self.uid = uid
         self.name = name
         self.capsules = capsules
         c = world.client
         self.n_joints = pb.getNumJoints(uid, physicsClientId=c)
-        self.joint_names = tuple(
+        pb_names = [
             pb.getJointInfo(uid, j, physicsClientId=c)[1].decode() for j in range(self.n_joints)
-        )
+        ]
+        self.joint_names = tuple(joint_order) if joint_order is not None else tuple(pb_names)
+        missing = set(self.joint_names) ^ set(pb_names)
+        if missing:
+            raise ValueError(f"{name}: URDF joints and joint_order differ: {sorted(missing)}")
+        self._pb = np.array([pb_names.index(n) for n in self.joint_names], dtype=int)
         self.q = np.zeros(self.n_joints)
 
     def set_state(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
@@ -68,8 +79,8 @@ class KinematicBody:
             )
         qdot = np.zeros_like(q) if qdot is None else qdot
         c = self._world.client
-        for j in range(self.n_joints):
-            pb.resetJointState(self.uid, j, q[j], qdot[j], physicsClientId=c)
+        for j, pj in enumerate(self._pb):
+            pb.resetJointState(self.uid, int(pj), q[j], qdot[j], physicsClientId=c)
         self.q = q.copy()
 
     def link_state(self, link: int):
@@ -80,19 +91,20 @@ class KinematicBody:
             lin, ang = pb.getBaseVelocity(self.uid, physicsClientId=c)
             return pos, orn, lin, ang
         s = pb.getLinkState(
-            self.uid, link, computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=c
+            self.uid, int(self._pb[link]), computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=c
         )
         return s[4], s[5], s[6], s[7]
 
     def link_poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """World positions (L+1, 3) and rotation matrices (L+1, 3, 3); row 0 is the base."""
+        """World positions (L+1, 3) and rotation matrices (L+1, 3, 3); row 0 is the base,
+        row k + 1 the link of joint k (caller's order)."""
         c = self._world.client
         pos, orn = pb.getBasePositionAndOrientation(self.uid, physicsClientId=c)
         positions = [pos]
         rotations = [orn]
         if self.n_joints:
             states = pb.getLinkStates(
-                self.uid, list(range(self.n_joints)), computeForwardKinematics=1, physicsClientId=c
+                self.uid, self._pb.tolist(), computeForwardKinematics=1, physicsClientId=c
             )
             positions += [s[4] for s in states]
             rotations += [s[5] for s in states]
@@ -263,8 +275,14 @@ class World:
         capsules: list[CapsuleSpec],
         base_position=(0.0, 0.0, 0.0),
         base_yaw: float = 0.0,
+        joint_order: tuple[str, ...] | None = None,
     ) -> KinematicBody:
-        """Load a URDF as a fixed-base kinematic multibody."""
+        """Load a URDF as a fixed-base kinematic multibody.
+
+        Args:
+            joint_order: joint names in the order of the caller's joint vectors and link
+                indices (PyBullet's own order when omitted).
+        """
         if name in self.bodies:
             raise ValueError(f"a body called {name!r} is already in the world")
         path = self._write(f"{name}.urdf", urdf)
@@ -276,7 +294,7 @@ class World:
             useFixedBase=True,
             physicsClientId=self.client,
         )
-        body = KinematicBody(self, uid, name, capsules)
+        body = KinematicBody(self, uid, name, capsules, joint_order)
         self.bodies[name] = body
         return body
 
