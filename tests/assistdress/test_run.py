@@ -1,0 +1,193 @@
+"""End to end (sim tier): the shipped scenario on a coarse robe, its run folder, a
+same-seed determinism check, and the command line."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from assistdress.cli import main
+from assistdress.runner import run_scenario
+from assistdress.scenario import load_scenario
+
+pytestmark = pytest.mark.sim
+
+TRIANGLES = 500
+MAX_SIM_S = 1.0
+WALL_KEYS = {
+    "wall_s",
+    "cloth_sim_s",
+    "control_s",
+    "render_s",
+    "setup_s",
+    "ms_per_step",
+    "control_share_of_sim",
+}
+
+
+def coarse_scenario():
+    sc = load_scenario("robe-assisted")
+    return dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=TRIANGLES))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """The same scenario and seed run twice, video on."""
+    root = tmp_path_factory.mktemp("runs")
+    sc = coarse_scenario()
+    return [
+        run_scenario(sc, root, video=True, quiet=True, folder=root / name, max_sim_s=MAX_SIM_S)
+        for name in ("first", "second")
+    ]
+
+
+def test_run_folder_contents(runs):
+    res = runs[0]
+    f = res.folder
+    for name in (
+        "metrics.json",
+        "actions.json",
+        "run.log",
+        "cloth.npz",
+        "video.mp4",
+        "scenario.toml",
+        "scenario.resolved.json",
+        "trajectories/human.json",
+        "trajectories/assistant.json",
+    ):
+        assert (f / name).is_file(), name
+    assert not list(f.glob(".*"))  # no temporary files left behind
+    m = json.loads((f / "metrics.json").read_text())
+    assert m == res.metrics
+    assert m["status"] == "stopped" and "max_sim_s" in m["reason"]
+    assert m["scenario"] == "robe-assisted" and m["seed"] == 1
+    assert abs(m["triangles"] - TRIANGLES) < 0.2 * TRIANGLES
+    assert m["steps"] > 0 and m["simulated_s"] == pytest.approx(MAX_SIM_S, abs=0.05)
+    assert m["steps"] * m["time_step_s"] == pytest.approx(m["simulated_s"], abs=1e-3)
+    for key in ("wall_s", "cloth_sim_s", "control_s"):
+        assert m[key] >= 0.0, key
+    assert m["cloth_sim_s"] + m["control_s"] <= m["wall_s"]
+    assert m["health"] and m["health"]["max_speed"] < 25.0
+    assert (f / "scenario.toml").read_text() == coarse_scenario().path.read_text()
+
+
+def test_trajectories(runs):
+    f = runs[0].folder
+    from humans import Human
+
+    for actor in ("human", "assistant"):
+        tr = json.loads((f / "trajectories" / f"{actor}.json").read_text())
+        assert tr["joint_names"] == list(Human().joint_names)
+        times, q = np.array(tr["times"]), np.array(tr["positions"])
+        assert q.shape == (len(times), len(tr["joint_names"]))
+        assert times[0] == 0.0 and np.all(np.diff(times) > 0)
+        assert times[-1] == pytest.approx(MAX_SIM_S, abs=0.05)
+        assert np.all(np.isfinite(q))
+    human = json.loads((f / "trajectories" / "human.json").read_text())
+    q = np.array(human["positions"])
+    # The person stands still during the 0.5 s idle, then starts tracking the motion.
+    i = human["joint_names"].index("l_elbow")
+    t = np.array(human["times"])
+    assert np.ptp(q[t < 0.5, i]) == 0.0
+    assert np.ptp(q[t > 0.6, i]) > 0.0
+
+
+def test_cloth_frames_and_actions(runs):
+    f = runs[0].folder
+    with np.load(f / "cloth.npz") as d:
+        times, pos, faces = d["times"], d["positions"], d["faces"]
+    m = runs[0].metrics
+    assert pos.shape[1:] == (m["vertices"], 3) and len(times) == len(pos) >= 25
+    assert faces.shape == (m["triangles"], 3)
+    assert np.all(np.isfinite(pos))
+    assert np.abs(pos[-1] - pos[0]).max() > 0.005  # the cloth moved
+    actions = json.loads((f / "actions.json").read_text())
+    assert [a["type"] for a in actions] == ["grip", "grip", "idle", "track"]
+    assert [a["status"] for a in actions[:3]] == ["done", "done", "done"]
+    assert actions[3]["status"] == "failed" and "max_sim_s" in actions[3]["reason"]
+    log = (f / "run.log").read_text()
+    assert "start action 0" in log and "triangles" in log
+
+
+def test_video_is_readable(runs):
+    import imageio.v3 as iio
+
+    path = runs[0].folder / "video.mp4"
+    assert path.stat().st_size > 1000
+    frames = iio.imread(path, plugin="pyav") if _has_pyav() else _ffmpeg_frames(path)
+    assert len(frames) >= 20
+    assert frames[0].shape == (480, 640, 3)
+    assert frames[0].std() > 5  # not a blank image
+
+
+def _has_pyav() -> bool:
+    try:
+        import av  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _ffmpeg_frames(path):
+    import imageio.v2 as imageio
+
+    with imageio.get_reader(str(path)) as reader:
+        return [frame for frame in reader]
+
+
+def test_same_seed_same_run(runs):
+    a, b = runs
+    with np.load(a.folder / "cloth.npz") as da, np.load(b.folder / "cloth.npz") as db:
+        np.testing.assert_array_equal(da["times"], db["times"])
+        np.testing.assert_array_equal(da["positions"], db["positions"])
+    strip = lambda m: {k: v for k, v in m.items() if k not in WALL_KEYS}  # noqa: E731
+    assert strip(a.metrics) == strip(b.metrics)
+    for actor in ("human", "assistant"):
+        ta = json.loads((a.folder / "trajectories" / f"{actor}.json").read_text())
+        tb = json.loads((b.folder / "trajectories" / f"{actor}.json").read_text())
+        assert ta == tb
+
+
+# -- the command line ---------------------------------------------------------------------
+def test_cli_list(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "robe-assisted" in out
+    for kind in ("robe", "jacket", "vest", "shorts"):
+        assert f"  {kind}\n" in out
+
+
+def test_cli_garment(tmp_path, capsys):
+    from sim.garment import load_garment
+
+    assert main(["garment", "robe", "--out", str(tmp_path), "--triangles", "400"]) == 0
+    info = json.loads(capsys.readouterr().out)
+    assert (tmp_path / "robe.obj").is_file() and (tmp_path / "robe.features.json").is_file()
+    g = load_garment(tmp_path / "robe.obj")
+    assert g.n_triangles == info["triangles"] and len(g.vertices) == info["vertices"]
+    assert sorted(g.features) == info["feature_names"]
+    assert {"left_sleeve", "right_sleeve", "torso"} == set(g.regions)
+
+
+def test_cli_garment_unknown_kind(tmp_path, capsys):
+    assert main(["garment", "cape", "--out", str(tmp_path)]) == 2
+    assert "unknown garment kind 'cape'" in capsys.readouterr().err
+
+
+def test_cli_check(tmp_path, capsys):
+    assert main(["check", "robe-assisted"]) == 0
+    assert "ok: 7 actions" in capsys.readouterr().out
+    bad = tmp_path / "broken.toml"
+    bad.write_text(
+        load_scenario("robe-assisted").path.read_text().replace("height_m = 1.75", "height_m = 7")
+    )
+    assert main(["check", str(bad)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert "broken.toml: [human].height_m: expected a number within 0.5..2.5, got 7" in captured.err
+    bad.write_text("[scenario\n")
+    assert main(["check", str(bad)]) == 2
+    assert "broken.toml: not valid TOML" in capsys.readouterr().err

@@ -1,0 +1,360 @@
+"""Scenario files (pure tier): the shipped scenario parses and resolves, and every kind
+of mistake raises a ScenarioError naming the file, the key and what was expected."""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+
+from assistdress.build import build_models
+from assistdress.scenario import (
+    ScenarioError,
+    load_scenario,
+    parse_scenario,
+    shipped_scenarios,
+)
+from sim.garments import GarmentSizing, make_garment
+
+FILE = "dress.toml"
+
+MINIMAL = """
+[scenario]
+name = "minimal"
+seed = 3
+
+[human]
+height_m = 1.75
+
+[garment]
+kind = "robe"
+triangles = 300
+
+[motion]
+keyframes = [
+  { time_s = 0.0 },
+  { time_s = 1.0, joints_deg = { l_elbow = 30 } },
+]
+
+[[actions]]
+type = "track"
+duration_s = 1.0
+"""
+
+
+def parse(text: str):
+    return parse_scenario(text, f"/somewhere/{FILE}")
+
+
+def error_of(text: str, stage=parse) -> str:
+    with pytest.raises(ScenarioError) as info:
+        stage(text)
+    return str(info.value)
+
+
+def replace(old: str, new: str, text: str = MINIMAL) -> str:
+    assert old in text, old
+    return text.replace(old, new, 1)
+
+
+# -- the shipped scenario -----------------------------------------------------------------
+def test_shipped_scenario_parses():
+    assert "robe-assisted" in shipped_scenarios()
+    sc = load_scenario("robe-assisted")
+    assert sc.name == "robe-assisted" and sc.seed == 1
+    assert sc.garment.kind == "robe" and sc.garment.offset == (-0.42, 0.0, 0.0)
+    assert sc.assistant.kind == "human" and sc.assistant.height_m == 1.70
+    assert dict(sc.assistant.start_reach) == {"l_hand": "grip_left", "r_hand": "grip_right"}
+    assert [a.type for a in sc.actions] == [
+        "grip",
+        "grip",
+        "idle",
+        "track",
+        "release",
+        "release",
+        "idle",
+    ]
+    assert sc.actions[3].get("duration_s") == 3.0
+    assert [k.time_s for k in sc.human_motion.keyframes] == [0.0, 1.5, 3.0]
+    assert dict(sc.human_motion.keyframes[1].joints_deg)["l_elbow"] == 30.0
+    assert sc.sim.time_step_s is None and sc.sim.control_rate_hz == 60.0
+
+
+def test_shipped_scenario_resolves():
+    sc = load_scenario("robe-assisted")
+    m = build_models(sc)
+    assert {"grip_left", "grip_right"} <= set(m.garment.features)
+    assert m.material.name == "terry"
+    assert m.human_motion is not None and m.human_motion.duration == 3.0
+    # The garment, cut for the person, is placed 0.42 m behind them.
+    cut = make_garment("robe", GarmentSizing.for_human(m.human), 2000)
+    np.testing.assert_allclose(
+        m.garment.vertices - cut.vertices, [[-0.42, 0.0, 0.0]] * len(cut.vertices), atol=1e-12
+    )
+
+
+def test_minimal_scenario_and_defaults():
+    sc = parse(MINIMAL)
+    assert sc.name == "minimal" and sc.seed == 3 and sc.path.name == FILE
+    assert sc.human.pose == "standing" and sc.human.mass_kg == 70.0
+    assert sc.assistant.kind == "none"
+    assert sc.sim.video is True and sc.sim.frame_rate_hz == 30.0
+    m = build_models(sc)
+    assert abs(m.garment.n_triangles - 300) < 60
+
+
+def test_name_defaults_to_file_stem():
+    sc = parse_scenario(replace('name = "minimal"\n', ""), "/x/my-robe.toml")
+    assert sc.name == "my-robe"
+
+
+# -- parse errors -------------------------------------------------------------------------
+def assert_names(msg: str, *parts: str) -> None:
+    assert msg.startswith(f"{FILE}: "), msg
+    for p in parts:
+        assert p in msg, f"{p!r} not in {msg!r}"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "parts"),
+    [
+        # unknown keys: top level, in a table, in an action, in a keyframe
+        ("[scenario]", "colour = 'blue'\n[scenario]", ["(top level)", "unknown key", "'colour'"]),
+        (
+            "height_m = 1.75",
+            "height_m = 1.75\nheigth_m = 1.8",
+            ["[human]", "'heigth_m'", "expected"],
+        ),
+        ("duration_s = 1.0", "duration_s = 1.0\nspeed = 2", ["actions[0]", "'speed'"]),
+        (
+            "{ time_s = 0.0 }",
+            "{ time_s = 0.0, joint_deg = {} }",
+            ["[motion].keyframes[0]", "'joint_deg'"],
+        ),
+    ],
+)
+def test_unknown_keys(old, new, parts):
+    assert_names(error_of(replace(old, new)), *parts)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "parts"),
+    [
+        (
+            "height_m = 1.75",
+            'height_m = "tall"',
+            ["[human].height_m", "expected a number", "'tall'"],
+        ),
+        ("seed = 3", "seed = 3.5", ["[scenario].seed", "an integer"]),
+        ("seed = 3", "seed = true", ["[scenario].seed", "an integer", "True"]),
+        (
+            "triangles = 300",
+            "triangles = '300'",
+            ["[garment].triangles", "an integer within 50..200000"],
+        ),
+        ("duration_s = 1.0", "duration_s = 'long'", ["actions[0].duration_s", "a number"]),
+        ("[human]", "[human]\nposition = [1, 2, 3]", ["[human].position", "a list of 2 numbers"]),
+        ("[human]", "[human]\nposition = 'here'", ["[human].position", "a list of 2 numbers"]),
+        ("[scenario]", "simulation = 3\n[scenario]", ["simulation", "expected a table", "int"]),
+        (
+            "[[actions]]",
+            "[simulation]\nvideo = 'yes'\n[[actions]]",
+            ["[simulation].video", "true or false"],
+        ),
+    ],
+)
+def test_wrong_types(old, new, parts):
+    assert_names(error_of(replace(old, new)), *parts)
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "parts"),
+    [
+        ("height_m = 1.75", "height_m = 3.1", ["[human].height_m", "within 0.5..2.5", "3.1"]),
+        ("triangles = 300", "triangles = 10", ["[garment].triangles", "50..200000", "10"]),
+        ("duration_s = 1.0", "duration_s = -1", ["actions[0].duration_s", "0..600"]),
+        ("duration_s = 1.0", "duration_s = 0", ["actions[0].duration_s", "0..600"]),
+        (
+            "[[actions]]",
+            "[simulation]\ntime_step_s = 0.5\n[[actions]]",
+            ["[simulation].time_step_s", "1e-5..0.02"],
+        ),
+        (
+            "[[actions]]",
+            "[simulation]\ncontrol_rate_hz = 2\n[[actions]]",
+            ["[simulation].control_rate_hz", "5..1000"],
+        ),
+        (
+            "{ time_s = 1.0,",
+            "{ time_s = 0.0,",
+            ["[motion].keyframes[1].time_s", "after the previous"],
+        ),
+    ],
+)
+def test_out_of_range_numbers(old, new, parts):
+    assert_names(error_of(replace(old, new)), *parts)
+
+
+def test_unknown_action_type():
+    msg = error_of(replace('type = "track"', 'type = "dance"'))
+    assert_names(msg, "actions[0].type", "one of", "'grip'", "'dance'")
+
+
+def test_unknown_choice():
+    msg = error_of(replace("height_m = 1.75", 'pose = "lying"'))
+    assert_names(msg, "[human].pose", "'standing'", "'sitting'", "'lying'")
+    msg = error_of(replace('kind = "robe"', 'kind = "gown"'))
+    assert_names(msg, "[garment].kind", "'robe'", "'gown'")
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "parts"),
+    [
+        (
+            'type = "track"\nduration_s = 1.0',
+            'type = "grip"\nfeature = "collar"',
+            ["actions[0]", "missing key 'effector'"],
+        ),
+        (
+            'type = "track"\nduration_s = 1.0',
+            'type = "idle"',
+            ["actions[0]", "missing key 'duration_s'"],
+        ),
+        ('type = "track"', "kind = 'track'", ["actions[0]", "missing key 'type'"]),
+        (
+            "{ time_s = 0.0 }",
+            "{ joints_deg = {} }",
+            ["[motion].keyframes[0]", "missing key 'time_s'"],
+        ),
+        ('kind = "robe"\n', "", ["[garment]", "exactly one of 'kind'", "'file'"]),
+    ],
+)
+def test_missing_required_keys(old, new, parts):
+    assert_names(error_of(replace(old, new)), *parts)
+
+
+def test_no_actions():
+    msg = error_of(MINIMAL.split("[[actions]]")[0])
+    assert_names(msg, "no [[actions]]")
+
+
+def test_robot_assistant_needs_a_robot():
+    msg = error_of(replace("[motion]", "[assistant]\nkind = 'robot'\n[motion]"))
+    assert_names(msg, "[assistant]", "robot = 'ur5e'")
+
+
+@pytest.mark.parametrize(
+    "text",
+    ["[human\nheight_m = 1.75", "[human]\nheight_m = ", 'name = "a"\nname = "b"'],
+)
+def test_bad_toml(text):
+    msg = error_of(text)
+    assert_names(msg, "not valid TOML")
+
+
+def test_load_scenario_names_the_file(tmp_path):
+    path = tmp_path / FILE
+    path.write_text(replace("height_m = 1.75", "height_m = 9"))
+    with pytest.raises(ScenarioError, match=re.escape(f"{FILE}: [human].height_m")):
+        load_scenario(path)
+    with pytest.raises(ScenarioError, match="cannot read scenario"):
+        load_scenario(tmp_path / "absent.toml")
+    with pytest.raises(ScenarioError, match="no shipped scenario.*robe-assisted"):
+        load_scenario("no-such-scenario")
+
+
+# -- errors found when the models are built -----------------------------------------------
+def build(text: str):
+    return build_models(parse(text))
+
+
+def test_unknown_joint_in_keyframes():
+    msg = error_of(replace("l_elbow = 30", "l_elbo = 30"), build)
+    assert_names(msg, "[motion]", "keyframes[1].joints_deg.l_elbo", "unknown joint", "l_elbow")
+
+
+def test_joint_in_the_wrong_unit_table():
+    msg = error_of(replace("joints_deg = { l_elbow = 30 }", "joints_m = { l_elbow = 0.5 }"), build)
+    assert_names(msg, "keyframes[1].joints_m.l_elbow", "belongs in joints_deg")
+
+
+ACTION_TAIL = '[[actions]]\ntype = "track"\nduration_s = 1.0\n'
+
+
+@pytest.mark.parametrize(
+    ("action", "parts"),
+    [
+        (
+            'type = "grip"\neffector = "l_hand"\nfeature = "pocket"',
+            ["actions[1] (grip).feature", "no feature 'pocket'", "grip_left"],
+        ),
+        (
+            'type = "grip"\neffector = "l_paw"\nfeature = "grip_left"',
+            ["actions[1] (grip).effector", "l_hand", "'l_paw'"],
+        ),
+        (
+            'type = "grip"\nactor = "assistant"\neffector = "l_hand"\nfeature = "grip_left"',
+            ["actions[1] (grip).actor", "no actor 'assistant'", "human"],
+        ),
+        (
+            'type = "track"\nduration_s = 1.0\nactors = ["human", "robot"]',
+            ["actions[1] (track).actor", "no actor 'robot'"],
+        ),
+        ('type = "release"\neffector = "tool"', ["actions[1] (release).effector", "'tool'"]),
+        (
+            'type = "align"\neffector = "l_hand"\nfeature = "left_armhole"\nside = "hood"',
+            ["actions[1] (align).side", "no region 'hood'", "left_sleeve"],
+        ),
+        (
+            'type = "drag"\neffector = "l_hand"\nalong = ["l_forearm", "l_wing"]',
+            ["actions[1] (drag).along", "'l_wing'"],
+        ),
+    ],
+)
+def test_unknown_names_in_actions(action, parts):
+    text = MINIMAL + "\n[[actions]]\n" + action + "\n"
+    assert_names(error_of(text, build), *parts)
+
+
+def test_unknown_effector_of_a_robot_assistant():
+    text = (
+        replace(
+            "[motion]",
+            "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nposition = [-0.8, 0, 0.8]\n[motion]",
+        )
+        + '\n[[actions]]\ntype = "grip"\nactor = "assistant"\n'
+        + 'effector = "l_hand"\nfeature = "collar"\n'
+    )
+    assert_names(error_of(text, build), "actions[1] (grip).effector", "tool", "'l_hand'")
+
+
+def test_unknown_robot_and_bad_home():
+    text = replace("[motion]", "[assistant]\nkind = 'robot'\nrobot = 'ur3'\n[motion]")
+    assert_names(error_of(text, build), "[assistant].robot", "unknown robot 'ur3'")
+    text = replace(
+        "[motion]", "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nhome_deg = [0, 1]\n[motion]"
+    )
+    assert_names(error_of(text, build), "[assistant].home_deg", "expected 6 angles")
+
+
+def test_unknown_material_and_missing_garment_file(tmp_path):
+    text = replace('kind = "robe"', 'kind = "robe"\nmaterial = "silk"')
+    assert_names(error_of(text, build), "[garment].material", "unknown material 'silk'", "cotton")
+    text = replace('kind = "robe"', 'file = "robe.obj"')
+    msg = error_of(text, build)
+    assert_names(msg, "[garment].file", "robe.obj")
+
+
+def test_unknown_start_reach_feature():
+    text = replace(
+        "[motion]",
+        "[assistant]\nkind = 'human'\nposition = [-1.0, 0, 0]\n"
+        "start_reach = { l_hand = 'pocket' }\n[motion]",
+    )
+    assert_names(error_of(text, build), "[assistant].start_reach.l_hand", "no feature 'pocket'")
+
+
+def test_track_without_a_motion():
+    text = MINIMAL.split("[motion]")[0] + ACTION_TAIL
+    assert_names(error_of(text, build), "actions[0] (track)", "reference motion")

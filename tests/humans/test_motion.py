@@ -1,0 +1,189 @@
+"""Reference motion (pure tier): keyframe splines, clamping, and keyframe tables."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from humans import Human, Keyframe, ReferenceMotion, keyframes_from_tables
+
+
+@pytest.fixture(scope="module")
+def human():
+    return Human()
+
+
+@pytest.fixture(scope="module")
+def motion(human):
+    base = human.standing()
+    frames = [
+        Keyframe(0.0, {}),
+        Keyframe(1.0, {"l_elbow": 1.2, "spine_twist": 0.3}),
+        Keyframe(2.5, {"l_elbow": 0.4, "l_shoulder_flexion": 0.8}),
+        Keyframe(3.0, {"spine_twist": 0.0}),
+    ]
+    return ReferenceMotion(human.tree, base, frames)
+
+
+def test_hits_keyframes_exactly(human, motion):
+    tree = human.tree
+    base = human.standing()
+    expect = {
+        0.0: {"l_elbow": base[tree.index("l_elbow")], "spine_twist": 0.0},
+        1.0: {"l_elbow": 1.2, "spine_twist": 0.3, "l_shoulder_flexion": 0.0},
+        2.5: {"l_elbow": 0.4, "spine_twist": 0.3, "l_shoulder_flexion": 0.8},  # carried over
+        3.0: {"l_elbow": 0.4, "spine_twist": 0.0, "l_shoulder_flexion": 0.8},
+    }
+    for t, joints in expect.items():
+        q = motion.at(t)
+        for name, value in joints.items():
+            assert q[tree.index(name)] == pytest.approx(value, abs=1e-12), (t, name)
+    assert motion.duration == 3.0
+
+
+def test_unnamed_joints_keep_the_base_pose(human, motion):
+    base = human.standing()
+    moved = human.tree.indices(["l_elbow", "spine_twist", "l_shoulder_flexion"])
+    keep = np.setdiff1d(np.arange(human.tree.n), moved)
+    for t in np.linspace(-1.0, 4.0, 23):
+        np.testing.assert_array_equal(motion.at(t)[keep], base[keep])
+
+
+def test_zero_velocity_at_the_ends_and_held_outside(motion):
+    eps = 1e-4
+    assert np.abs(motion.velocity(0.0 + eps)).max() < 1e-2
+    assert np.abs(motion.velocity(3.0 - eps)).max() < 1e-2
+    np.testing.assert_array_equal(motion.velocity(-1.0), 0.0)
+    np.testing.assert_array_equal(motion.velocity(5.0), 0.0)
+    np.testing.assert_array_equal(motion.at(-1.0), motion.at(0.0))
+    np.testing.assert_array_equal(motion.at(7.0), motion.at(3.0))
+    # Finite differences agree: the pose barely moves right after the start.
+    d = np.abs(motion.at(0.01) - motion.at(0.0)).max()
+    assert d < 1e-3
+    # ... while in the middle of a segment it moves at a real speed.
+    assert np.abs(motion.velocity(0.5)).max() > 0.5
+
+
+def test_velocity_is_the_derivative_of_the_pose(motion):
+    h = 1e-5
+    for t in (0.3, 0.99, 1.7, 2.8):
+        fd = (motion.at(t + h) - motion.at(t - h)) / (2 * h)
+        np.testing.assert_allclose(motion.velocity(t), fd, atol=1e-5)
+
+
+def test_smooth_through_interior_keyframes(motion):
+    """C2 at the interior keyframes: velocity and acceleration continuous across them."""
+    h = 1e-6
+    for tk in (1.0, 2.5):
+        v_before, v_after = motion.velocity(tk - h), motion.velocity(tk + h)
+        np.testing.assert_allclose(v_before, v_after, atol=1e-4)
+        a_before = (motion.velocity(tk - h) - motion.velocity(tk - 1e-3)) / (1e-3 - h)
+        a_after = (motion.velocity(tk + 1e-3) - motion.velocity(tk + h)) / (1e-3 - h)
+        np.testing.assert_allclose(a_before, a_after, atol=0.05)
+    # No corner anywhere: second differences of the sampled pose stay small.
+    t = np.linspace(0.0, 3.0, 3001)
+    q = np.array([motion.at(x) for x in t])
+    second = np.abs(np.diff(q, 2, axis=0)).max()
+    assert second < 50 * (t[1] - t[0]) ** 2
+
+
+def test_clamped_to_the_joint_limits(human):
+    tree = human.tree
+    i = tree.index("l_elbow")
+    upper = tree.upper[i]
+    frames = [
+        Keyframe(0.0, {"l_elbow": 0.0}),
+        Keyframe(1.0, {"l_elbow": upper}),
+        Keyframe(2.0, {"l_elbow": upper}),
+        Keyframe(3.0, {"l_elbow": 0.0}),
+    ]
+    m = ReferenceMotion(tree, human.standing(), frames)
+    raw = m._spline(1.5)[i]
+    assert raw > upper + 1e-3  # the spline itself overshoots the limit ...
+    t = np.linspace(0, 3, 301)
+    values = np.array([m.at(x)[i] for x in t])
+    assert values.max() == pytest.approx(upper)  # ... the reference motion does not
+    # A keyframe beyond the limits is clamped too.
+    m2 = ReferenceMotion(
+        tree, human.standing(), [Keyframe(0.0, {"l_elbow": -0.5}), Keyframe(1.0, {})]
+    )
+    assert m2.at(0.0)[i] == 0.0 == tree.lower[i]
+    assert m2.at(0.5)[i] == 0.0
+
+
+@pytest.mark.xfail(
+    reason="humans/motion.py ReferenceMotion.at: with a single keyframe it returns "
+    "self.poses[0] unclamped, unlike the spline branch",
+    strict=True,
+)
+def test_single_keyframe_beyond_limits_is_clamped(human):
+    tree = human.tree
+    m = ReferenceMotion(tree, human.standing(), [Keyframe(0.0, {"l_elbow": -0.5})])
+    assert m.at(0.0)[tree.index("l_elbow")] == tree.lower[tree.index("l_elbow")]
+
+
+def test_single_keyframe_is_a_constant_pose(human):
+    m = ReferenceMotion(human.tree, human.standing(), [Keyframe(2.0, {"r_knee": 0.5})])
+    np.testing.assert_array_equal(m.at(0.0), m.at(10.0))
+    assert m.at(5.0)[human.tree.index("r_knee")] == 0.5
+    np.testing.assert_array_equal(m.velocity(2.0), 0.0)
+
+
+def test_motion_errors(human):
+    with pytest.raises(ValueError, match="at least one keyframe"):
+        ReferenceMotion(human.tree, human.standing(), [])
+    with pytest.raises(ValueError, match="increase strictly"):
+        ReferenceMotion(human.tree, human.standing(), [Keyframe(1.0, {}), Keyframe(1.0, {})])
+    with pytest.raises(KeyError, match="unknown joint 'l_elbo'"):
+        ReferenceMotion(human.tree, human.standing(), [Keyframe(0.0, {"l_elbo": 1.0})])
+
+
+# -- keyframe tables (the scenario file's [motion]) ---------------------------------------
+def test_tables_convert_degrees_and_metres(human):
+    tables = [
+        {"time_s": 0},
+        {
+            "time_s": 1.5,
+            "joints_deg": {"l_elbow": 90, "spine_twist": -30.0},
+            "joints_m": {"pelvis_tx": 0.25},
+        },
+    ]
+    frames = keyframes_from_tables(tables, human.tree)
+    assert [k.time_s for k in frames] == [0.0, 1.5]
+    assert frames[0].joints == {}
+    assert frames[1].joints["l_elbow"] == pytest.approx(np.pi / 2)
+    assert frames[1].joints["spine_twist"] == pytest.approx(-np.pi / 6)
+    assert frames[1].joints["pelvis_tx"] == 0.25
+
+
+def test_table_unknown_joint(human):
+    tables = [{"time_s": 0, "joints_deg": {"l_elbw": 10}}]
+    with pytest.raises(KeyError, match=r"walk\.toml: keyframes\[0\]\.joints_deg\.l_elbw: unknown"):
+        keyframes_from_tables(tables, human.tree, source="walk.toml")
+
+
+@pytest.mark.parametrize(
+    ("key", "joint", "belongs"),
+    [("joints_m", "l_elbow", "joints_deg"), ("joints_deg", "pelvis_tz", "joints_m")],
+)
+def test_table_degrees_metres_mix_up(human, key, joint, belongs):
+    tables = [{"time_s": 0}, {"time_s": 1, key: {joint: 0.5}}]
+    with pytest.raises(
+        ValueError, match=rf"keyframes\[1\]\.{key}\.{joint}: .* belongs in {belongs}"
+    ):
+        keyframes_from_tables(tables, human.tree, source="m")
+
+
+@pytest.mark.parametrize(
+    ("table", "match"),
+    [
+        ({"joints_deg": {}}, r"keyframes\[0\]\.time_s: expected a number"),
+        ({"time_s": "soon"}, r"keyframes\[0\]\.time_s: expected a number"),
+        ({"time_s": 0, "joint_deg": {}}, r"unknown key\(s\) \['joint_deg'\]"),
+        ({"time_s": 0, "joints_deg": {"l_elbow": "bent"}}, r"l_elbow: expected a number"),
+        ({"time_s": 0, "joints_deg": {"l_elbow": True}}, r"l_elbow: expected a number"),
+    ],
+)
+def test_table_malformed(human, table, match):
+    with pytest.raises(ValueError, match=match):
+        keyframes_from_tables([table], human.tree)

@@ -1,0 +1,230 @@
+"""Procedural garments (pure tier): size, validity, features, regions and orientation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from humans import Human
+from sim.garment import boundary_edges, unique_edges, validate_mesh
+from sim.garments import GARMENT_KINDS, GarmentSizing, make_garment
+
+EXPECTED_FEATURES = {
+    "robe": {
+        "left_armhole",
+        "right_armhole",
+        "left_cuff",
+        "right_cuff",
+        "collar",
+        "hem",
+        "grip_left",
+        "grip_right",
+        "grip_collar",
+    },
+    "jacket": {
+        "left_armhole",
+        "right_armhole",
+        "left_cuff",
+        "right_cuff",
+        "collar",
+        "hem",
+        "grip_left",
+        "grip_right",
+        "grip_collar",
+    },
+    "vest": {"left_armhole", "right_armhole", "collar", "hem", "grip_left", "grip_right"},
+    "shorts": {"waistband", "left_leg_opening", "right_leg_opening", "grip_left", "grip_right"},
+}
+EXPECTED_REGIONS = {
+    "robe": {"torso", "left_sleeve", "right_sleeve"},
+    "jacket": {"torso", "left_sleeve", "right_sleeve"},
+    "vest": {"torso"},
+    "shorts": {"hips", "left_leg", "right_leg"},
+}
+# Which region each opening belongs to (a sleeve's armhole ring is part of the torso).
+FEATURE_REGION = {
+    "left_cuff": "left_sleeve",
+    "right_cuff": "right_sleeve",
+    "left_armhole": "torso",
+    "right_armhole": "torso",
+    "collar": "torso",
+    "left_leg_opening": "left_leg",
+    "right_leg_opening": "right_leg",
+    "waistband": "hips",
+}
+
+CASES = [(kind, tri) for kind in GARMENT_KINDS for tri in (500, 2000)]
+
+
+@pytest.fixture(scope="module")
+def sizing():
+    return GarmentSizing.for_human(Human())
+
+
+@pytest.fixture(scope="module")
+def garments(sizing):
+    return {(k, t): make_garment(k, sizing, t) for k, t in CASES}
+
+
+def edge_set(faces):
+    return {tuple(e) for e in unique_edges(faces)}
+
+
+def loop_pairs(feature):
+    v = feature.vertices.tolist()
+    pairs = list(zip(v[:-1], v[1:], strict=True))
+    if feature.closed:
+        pairs.append((v[-1], v[0]))
+    return [tuple(sorted(p)) for p in pairs]
+
+
+@pytest.mark.parametrize(("kind", "target"), CASES)
+def test_triangle_count_near_target(garments, kind, target):
+    n = garments[kind, target].n_triangles
+    assert abs(n - target) <= 0.2 * target, n
+
+
+@pytest.mark.parametrize(("kind", "target"), CASES)
+def test_valid_mesh_and_expected_names(garments, kind, target):
+    g = garments[kind, target]
+    validate_mesh(g.vertices, g.faces, source=kind)
+    assert g.name == kind
+    assert EXPECTED_FEATURES[kind] <= set(g.features)
+    assert set(g.regions) == EXPECTED_REGIONS[kind]
+    for f in g.features.values():
+        assert f.vertices.min() >= 0 and f.vertices.max() < len(g.vertices)
+        assert len(np.unique(f.vertices)) == len(f.vertices), f.name
+
+
+@pytest.mark.parametrize(("kind", "target"), CASES)
+def test_loops_are_cycles_of_mesh_edges(garments, kind, target):
+    g = garments[kind, target]
+    edges = edge_set(g.faces)
+    boundary = {tuple(e) for e in boundary_edges(g.faces)}
+    loops = [f for f in g.features.values() if f.kind == "loop"]
+    assert loops
+    for f in loops:
+        assert len(f.vertices) >= 4, f.name
+        pairs = loop_pairs(f)
+        missing = [p for p in pairs if p not in edges]
+        assert not missing, f"{kind}.{f.name}: consecutive vertices without an edge: {missing}"
+        # Openings the body passes through are the mesh's border, except an armhole that a
+        # sleeve continues (an interior ring).
+        sleeve_joint = f.name.endswith("armhole") and f"{f.name[:-7]}cuff" in g.features
+        on_border = sum(p in boundary for p in pairs)
+        assert on_border == (0 if sleeve_joint else len(pairs)), f.name
+
+
+@pytest.mark.parametrize(("kind", "target"), CASES)
+def test_closed_openings(garments, kind, target):
+    g = garments[kind, target]
+    for name in (
+        "left_armhole",
+        "right_armhole",
+        "left_cuff",
+        "right_cuff",
+        "waistband",
+        "left_leg_opening",
+        "right_leg_opening",
+    ):
+        if name in g.features:
+            assert g.features[name].closed, name
+    for name in ("collar", "hem"):  # open front: polylines, not cycles
+        if name in g.features:
+            assert not g.features[name].closed, name
+
+
+@pytest.mark.parametrize(("kind", "target"), CASES)
+def test_regions_partition_the_vertices(garments, kind, target):
+    g = garments[kind, target]
+    masks = np.array([m for m in g.regions.values()])
+    assert masks.shape == (len(g.regions), len(g.vertices))
+    np.testing.assert_array_equal(masks.sum(axis=0), 1)  # disjoint and covering
+    for feat, region in FEATURE_REGION.items():
+        if feat in g.features and region in g.regions:
+            assert g.regions[region][g.features[feat].vertices].all(), (feat, region)
+
+
+@pytest.mark.parametrize(("kind", "target"), CASES)
+def test_normals_point_away_from_the_body(garments, kind, target):
+    g = garments[kind, target]
+    v, f = g.vertices, g.faces
+    a, b, c = v[f[:, 0]], v[f[:, 1]], v[f[:, 2]]
+    normal = np.cross(b - a, c - a)
+    centre = (a + b + c) / 3
+    for name, mask in g.regions.items():
+        faces_in = mask[f].all(axis=1)
+        if name in ("torso", "hips"):
+            out = centre[faces_in] * [1.0, 1.0, 0.0]  # away from the vertical body axis
+        else:
+            # Away from the tube's axis: armhole (or leg top) centre to the opening's centre.
+            end = g.features[
+                {
+                    "left_sleeve": "left_cuff",
+                    "right_sleeve": "right_cuff",
+                    "left_leg": "left_leg_opening",
+                    "right_leg": "right_leg_opening",
+                }[name]
+            ]
+            p1 = v[end.vertices].mean(axis=0)
+            p0 = v[mask].mean(axis=0) * 2 - p1
+            axis = (p1 - p0) / np.linalg.norm(p1 - p0)
+            rel = centre[faces_in] - p0
+            out = rel - np.outer(rel @ axis, axis)
+        share = np.mean(np.einsum("ij,ij->i", normal[faces_in], out) > 0)
+        assert share > 0.85, (name, share)
+
+
+def test_left_is_plus_y(garments):
+    g = garments["robe", 500]
+    left = g.vertices[g.features["left_cuff"].vertices].mean(axis=0)
+    right = g.vertices[g.features["right_cuff"].vertices].mean(axis=0)
+    assert left[1] > 0.3 and right[1] < -0.3
+    assert abs(left[1] + right[1]) < 1e-6  # mirror images
+    g = garments["shorts", 500]
+    assert g.vertices[g.features["left_leg_opening"].vertices][:, 1].mean() > 0
+
+
+def test_grips_sit_at_the_top_behind_the_shoulders(garments, sizing):
+    g = garments["robe", 2000]
+    top = g.vertices[:, 2].max()
+    for name, side in (("grip_left", 1), ("grip_right", -1)):
+        p = g.vertices[g.features[name].vertices]
+        assert np.all(p[:, 2] > top - 0.15), name
+        assert np.all(p[:, 0] < 0), name  # behind the person (who faces +x)
+        assert np.all(side * p[:, 1] > 0), name
+
+
+def test_garment_fits_around_the_sizing(garments, sizing):
+    g = garments["robe", 2000]
+    assert g.vertices[:, 2].max() == pytest.approx(sizing.neck_z, abs=1e-6)
+    torso = g.vertices[g.regions["torso"]]
+    at_chest = torso[np.abs(torso[:, 2] - (sizing.shoulder_z - 0.3)) < 0.05]
+    assert np.all(np.abs(at_chest[:, 1]) <= sizing.chest_half_width + 0.07 + 1e-6)
+    assert np.all(
+        np.hypot(
+            at_chest[:, 0] / (sizing.chest_half_depth + 0.07),
+            at_chest[:, 1] / (sizing.chest_half_width + 0.07),
+        )
+        > 0.95
+    )
+
+
+def test_unknown_kind_and_bad_target():
+    with pytest.raises(KeyError, match="unknown garment kind 'gown'.*robe"):
+        make_garment("gown")
+    with pytest.raises(ValueError, match="50..200000"):
+        make_garment("robe", target_triangles=10)
+
+
+def test_material_override_and_determinism(sizing):
+    a = make_garment("jacket", sizing, 500)
+    b = make_garment("jacket", sizing, 500, material="cotton")
+    assert a.material == "denim" and b.material == "cotton"
+    np.testing.assert_array_equal(a.vertices, b.vertices)
+    np.testing.assert_array_equal(a.faces, b.faces)
+
+
+def test_finer_target_gives_finer_mesh(sizing):
+    counts = [make_garment("robe", sizing, t).n_triangles for t in (300, 1000, 4000)]
+    assert counts[0] < counts[1] < counts[2]

@@ -1,0 +1,316 @@
+"""The PyBullet world (sim tier): grips, release, draping on a body, blow-up detection,
+and refusing unusable meshes. Short runs on a coarse robe (~400 triangles), fixed seeds."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+
+from assistdress.build import capsule_specs
+from humans import Human
+from robots.kinematics import rot_axis
+from sim.garment import Garment, MeshError
+from sim.garments import GarmentSizing, make_garment
+from sim.materials import get_material
+
+pytestmark = pytest.mark.sim
+
+TRIANGLES = 400
+
+
+@pytest.fixture(scope="module")
+def human():
+    return Human()
+
+
+@pytest.fixture(scope="module")
+def robe(human):
+    return make_garment("robe", GarmentSizing.for_human(human), TRIANGLES)
+
+
+@pytest.fixture(scope="module")
+def material(robe):
+    return get_material(robe.material)
+
+
+def stable_dt(garment, material):
+    node_mass = material.mass_per_area * garment.area() / len(garment.vertices)
+    return material.stable_time_step(node_mass)
+
+
+def world_with_human(human, dt, q):
+    from sim.world import World
+
+    w = World(time_step=dt)
+    body = w.add_kinematic(
+        "human", human.urdf(), capsule_specs(human.tree), joint_order=human.tree.joint_names
+    )
+    body.set_state(q)
+    return w, body
+
+
+def link_frame(body, link):
+    from scipy.spatial.transform import Rotation
+
+    pos, orn, _, _ = body.link_state(link)
+    return Rotation.from_quat(orn).as_matrix(), np.array(pos)
+
+
+def test_time_step_rule(robe, material):
+    dt = stable_dt(robe, material)
+    assert 1 / 480 <= dt <= 1 / 120
+    assert (1 / 60) / dt == pytest.approx(round((1 / 60) / dt))  # frames fall on whole steps
+    finer = make_garment("robe", GarmentSizing(), 4 * TRIANGLES)
+    assert stable_dt(finer, material) < 0.75 * dt  # ~halved for 4x the triangles
+
+
+def test_cloth_loads_in_vertex_order(human, robe, material):
+    from sim.world import World
+
+    with World(time_step=stable_dt(robe, material)) as w:
+        cloth = w.add_cloth(robe, material)
+        np.testing.assert_allclose(cloth.positions(), robe.vertices, atol=1e-5)
+        assert cloth.mass == pytest.approx(material.mass_per_area * robe.area())
+        with pytest.raises(ValueError, match="already holds a garment"):
+            w.add_cloth(robe, material)
+
+
+def test_gripped_cloth_follows_the_hand_and_falls_after_release(human, robe, material):
+    dt = stable_dt(robe, material)
+    q0 = human.standing()
+    hand = human.end_effector("l_hand").link
+    # Hang the robe beside the person (to their left, +y), turned so that its width runs
+    # along x, the back of its collar at the left hand's height.
+    T = human.tree.fk(q0)
+    hand_pos = T[hand, :3, :3] @ human.end_effector("l_hand").center + T[hand, :3, 3]
+    turned = robe.transformed(rot_axis(np.array([0.0, 0.0, 1.0]), np.pi / 2), np.zeros(3))
+    # A hand-sized grip: the back of the collar. (Rotation is tracked with about one
+    # step of lag, ~omega * lever * dt, so a wide grip turned fast drifts by millimetres.)
+    grip_ids = robe.features["grip_collar"].vertices
+    top = turned.vertices[grip_ids].mean(axis=0)
+    y_clear = hand_pos[1] + human.shape.radius("hand") + 0.08
+    shift = [hand_pos[0] - top[0], y_clear - turned.vertices[:, 1].min(), hand_pos[2] - top[2]]
+    garment = turned.transformed(np.eye(3), shift)
+    w, body = world_with_human(human, dt, q0)
+    with w:
+        cloth = w.add_cloth(garment, material)
+        R0, t0 = link_frame(body, hand)
+        local = (cloth.positions()[grip_ids] - t0) @ R0  # frozen offsets, hand frame
+        grip = cloth.grip(grip_ids, body, hand)
+        start = cloth.positions()
+        # Walk 0.3 m forward and raise the arm 0.6 rad over 1 s (a dressing assistant's
+        # pace), setting positions and velocities.
+        n = int(round(1.0 / dt))
+        i_tx, i_sf = human.tree.index("pelvis_tx"), human.tree.index("l_shoulder_flexion")
+        qdot = np.zeros_like(q0)
+        qdot[i_tx], qdot[i_sf] = 0.3, 0.6
+        worst = 0.0
+        for k in range(1, n + 1):
+            body.set_state(q0 + qdot * k * dt, qdot)
+            w.step()
+            if k % 10 == 0 or k == n:
+                pos = cloth.positions()
+                w.check_health(pos, 10 * dt)
+                R, t = link_frame(body, hand)
+                worst = max(worst, np.linalg.norm(pos[grip_ids] - (local @ R.T + t), axis=1).max())
+        assert worst < 0.002
+        moved = cloth.positions() - start
+        assert moved[:, 0].mean() > 0.15  # the whole robe came along, not only the grip
+        # Release: the hand stops, the robe falls.
+        body.set_state(q0 + qdot * n * dt)
+        cloth.release(grip)
+        assert cloth.grips == []
+        before = cloth.positions()
+        for _ in range(int(round(0.3 / dt))):
+            w.step()
+        drop = before[:, 2] - cloth.positions()[:, 2]
+        assert drop[grip_ids].min() > 0.2  # free fall over 0.3 s is 0.44 m
+        assert drop.mean() > 0.2
+
+
+def test_world_grip_holds_cloth_in_place(robe, material):
+    from sim.world import World
+
+    dt = stable_dt(robe, material)
+    with World(time_step=dt) as w:
+        cloth = w.add_cloth(robe, material)
+        ids = np.concatenate([robe.features[n].vertices for n in ("grip_left", "grip_right")])
+        cloth.grip(ids, None)
+        for _ in range(int(round(0.3 / dt))):
+            w.step()
+        pos = cloth.positions()
+        np.testing.assert_allclose(pos[ids], robe.vertices[ids], atol=1e-3)
+        assert (robe.vertices[:, 2] - pos[:, 2]).max() > 0.05  # the rest sags
+
+
+def test_stepping_is_deterministic(robe, material):
+    from sim.world import World
+
+    dt = stable_dt(robe, material)
+    runs = []
+    for _ in range(2):
+        with World(time_step=dt) as w:
+            cloth = w.add_cloth(robe, material)
+            cloth.grip(robe.features["grip_collar"].vertices, None)
+            for _ in range(40):
+                w.step()
+            runs.append(cloth.positions())
+            assert w.steps == 40 and w.time == pytest.approx(40 * dt)
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+def test_draped_robe_stays_outside_the_body(human, robe, material):
+    """The robe cut for the person, put on them: after ~1 s it rests on the body."""
+    dt = stable_dt(robe, material)
+    w, _ = world_with_human(human, dt, human.standing())
+    with w:
+        cloth = w.add_cloth(robe, material)
+        n = int(round(1.0 / dt))
+        for k in range(1, n + 1):
+            w.step()
+            if k % 20 == 0:
+                w.check_health(cloth.positions(), 20 * dt)
+        pos = cloth.positions()
+        depth = w.penetration_depths(pos)
+        assert np.mean(depth > 0.005) < 0.01
+        assert np.linalg.norm(pos - robe.vertices, axis=1).mean() > 0.01  # it did move
+        assert pos[:, 2].min() > 0.3  # and it stayed on the person instead of falling off
+
+
+def test_huge_time_step_is_caught_as_a_blow_up(robe, material):
+    from sim.world import SimulationBlowUp, World
+
+    stiff = dataclasses.replace(material, stretch_stiffness=100 * material.stretch_stiffness)
+    dt = 1 / 60  # ~50x the stable step of this material at this resolution
+    assert dt > 20 * stable_dt(robe, stiff)
+    with World(time_step=dt) as w:
+        cloth = w.add_cloth(robe, stiff)
+        cloth.grip(robe.features["grip_collar"].vertices, None)
+        with pytest.raises(SimulationBlowUp, match=r"t=\d+\.\d+s: "):
+            for _ in range(120):
+                w.step()
+                w.check_health(cloth.positions(), dt)
+        assert w.steps < 120
+
+
+def test_check_health_catches_nan_fly_away_speed_and_tunnelling(human, robe, material):
+    from sim.world import SimulationBlowUp
+
+    w, _ = world_with_human(human, stable_dt(robe, material), human.standing())
+    with w:
+        w.add_cloth(robe, material)
+        ok = robe.vertices.copy()
+        report = w.check_health(ok, 0.01)
+        assert report["max_speed"] < 0.01 and report["deep_fraction"] <= 0.05
+        bad = ok.copy()
+        bad[5] = np.nan
+        with pytest.raises(SimulationBlowUp, match="NaN"):
+            w.check_health(bad, 0.01)
+        bad = ok.copy()
+        bad[5] = [0.0, 0.0, 9.0]
+        with pytest.raises(SimulationBlowUp, match="flew"):
+            w.check_health(bad, 0.01)
+        w.check_health(ok, 0.01)
+        bad = ok.copy()
+        bad[5] += [0.0, 0.0, 0.5]  # 0.5 m in 10 ms
+        with pytest.raises(SimulationBlowUp, match="moved at 50"):
+            w.check_health(bad, 0.01)
+        # Tunnelling: a tenth of the vertices deep inside the torso.
+        w.check_health(ok, 10.0)  # back to rest (the last check remembered the jump)
+        T = human.tree.fk(human.standing())
+        torso = human.tree.index("spine_twist")
+        centre = T[torso, :3, 3] + T[torso, :3, 2] * 0.2
+        bad = ok.copy()
+        bad[: len(ok) // 10] = centre
+        with pytest.raises(SimulationBlowUp, match="inside a body"):
+            w.check_health(bad, 10.0)
+
+
+def test_penetration_depths_find_points_inside_every_segment(human, robe, material):
+    """Capsules sit on the right links (PyBullet numbers the right arm before the left
+    leg; the tree does not): a point at each segment's capsule is found inside it."""
+    q = human.standing()
+    w, _ = world_with_human(human, stable_dt(robe, material), q)
+    with w:
+        T = human.tree.fk(q)
+        points, radii = [], []
+        for k, link in enumerate(human.tree.links):
+            for c in link.capsules:
+                mid = (np.array(c.a) + np.array(c.b)) / 2
+                points.append(T[k, :3, :3] @ mid + T[k, :3, 3])
+                radii.append(c.radius)
+        depth = w.penetration_depths(np.array(points))
+        assert np.all(depth >= 0.99 * np.array(radii))
+        assert w.penetration_depths(np.array([[0.0, 0.0, 3.0]]))[0] == 0.0
+
+
+def test_saved_restores_bodies(human, robe, material):
+    q0 = human.standing()
+    w, body = world_with_human(human, stable_dt(robe, material), q0)
+    with w:
+        before = body.link_poses()[0]
+        with w.saved():
+            body.set_state(human.sitting(0.45))
+            assert np.abs(body.link_poses()[0] - before).max() > 0.1
+        np.testing.assert_allclose(body.link_poses()[0], before, atol=1e-9)
+        np.testing.assert_array_equal(body.q, q0)
+        with pytest.raises(ValueError, match="already in the world"):
+            w.add_kinematic("human", human.urdf(), [])
+        with pytest.raises(ValueError, match="expected 43 joint positions"):
+            body.set_state(np.zeros(3))
+
+
+def _unwelded(robe: Garment) -> Garment:
+    """The robe with its sleeves cut off at the armholes (duplicated ring vertices)."""
+    v, f = robe.vertices, robe.faces
+    sleeve = robe.regions["left_sleeve"]
+    ring = robe.features["left_armhole"].vertices
+    copies = len(v) + np.arange(len(ring))
+    remap = np.arange(len(v))
+    remap[ring] = copies
+    f = f.copy()
+    on_sleeve = sleeve[f].any(axis=1)
+    f[on_sleeve] = remap[f[on_sleeve]]
+    return dataclasses.replace(robe, vertices=np.concatenate([v, v[ring]]), faces=f)
+
+
+def test_unwelded_garment_is_refused_before_pybullet(robe, material):
+    """In PyBullet's deformable world an unwelded OBJ loops forever, so this runs in a
+    subprocess with a timeout: a regression fails the test instead of hanging CI."""
+    code = textwrap.dedent(
+        """
+        import sys
+        import numpy as np
+        from sim.garment import Garment, MeshError
+        from sim.materials import get_material
+        from sim.world import World
+        d = np.load(sys.argv[1])
+        g = Garment("cut_robe", d["v"], d["f"])
+        with World() as w:
+            try:
+                w.add_cloth(g, get_material("terry"))
+            except MeshError as exc:
+                print("MeshError:", exc)
+                sys.exit(0)
+        sys.exit(3)
+        """
+    )
+    import tempfile
+
+    g = _unwelded(robe)
+    with pytest.raises(MeshError):  # the validator itself, in-process
+        from sim.garment import validate_mesh
+
+        validate_mesh(g.vertices, g.faces)
+    with tempfile.NamedTemporaryFile(suffix=".npz") as fh:
+        np.savez(fh.name, v=g.vertices, f=g.faces)
+        proc = subprocess.run(
+            [sys.executable, "-c", code, fh.name], capture_output=True, text=True, timeout=60
+        )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "garment 'cut_robe'" in proc.stdout and "not welded" in proc.stdout
