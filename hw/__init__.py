@@ -6,7 +6,7 @@ Depends only on trajectories and on the robot models in ``robots/`` (never on ``
 """
 
 from hw.monitor import MonitorConfig, RunMonitor, StopReason
-from hw.play import PlayReport, PlayRefused, play
+from hw.play import PlayRefused, PlayReport, play
 from hw.safety import (
     CartesianLimits,
     KeepOutBox,

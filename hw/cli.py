@@ -33,14 +33,30 @@ def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.Argument
     def common(p: argparse.ArgumentParser) -> None:
         p.add_argument("trajectory", help="assistdress.trajectory/1 JSON file")
         p.add_argument("--robot", choices=ROBOTS, required=True)
-        p.add_argument("--tool-speed-max", type=float, default=0.25, metavar="M_S",
-                       help="tool-speed cap near the person (default 0.25 m/s)")
-        p.add_argument("--force-limit", type=float, default=25.0, metavar="N",
-                       help="tool-force stop limit (default 25 N, must stay below 35 N)")
-        p.add_argument("--tracking-tolerance", type=float, default=0.08, metavar="RAD",
-                       help="largest |commanded - measured| per joint (default 0.08 rad)")
-        p.add_argument("--out", default=None, metavar="DIR",
-                       help="folder for report.json and tracking.png")
+        p.add_argument(
+            "--tool-speed-max",
+            type=float,
+            default=0.25,
+            metavar="M_S",
+            help="tool-speed cap near the person (default 0.25 m/s)",
+        )
+        p.add_argument(
+            "--force-limit",
+            type=float,
+            default=25.0,
+            metavar="N",
+            help="tool-force stop limit (default 25 N, must stay below 35 N)",
+        )
+        p.add_argument(
+            "--tracking-tolerance",
+            type=float,
+            default=0.08,
+            metavar="RAD",
+            help="largest |commanded - measured| per joint (default 0.08 rad)",
+        )
+        p.add_argument(
+            "--out", default=None, metavar="DIR", help="folder for report.json and tracking.png"
+        )
 
     dry = sub.add_parser("dry-run", help="play on an emulated controller through the real SDK")
     common(dry)
@@ -52,8 +68,12 @@ def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.Argument
     where.add_argument("--host", help="UR controller address")
     where.add_argument("--port", help="Dynamixel serial device, e.g. /dev/ttyUSB0")
     play.add_argument("--baudrate", type=int, default=1_000_000)
-    play.add_argument(CONFIRM_FLAG, dest="confirmed", action="store_true",
-                      help="required: you checked the workspace and a person can reach the stop")
+    play.add_argument(
+        CONFIRM_FLAG,
+        dest="confirmed",
+        action="store_true",
+        help="required: you checked the workspace and a person can reach the stop",
+    )
     play.set_defaults(func=run_play)
 
     ex = sub.add_parser("example-trajectory", help="write a small demonstration trajectory")
@@ -64,11 +84,10 @@ def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.Argument
 
 
 def _setup(args: argparse.Namespace):
-    from robots import get_robot
-
     from hw.monitor import MonitorConfig, RunMonitor
     from hw.safety import CartesianLimits, SafetyEnvelope
     from hw.trajectory import Trajectory
+    from robots import get_robot
 
     model = get_robot(args.robot)
     traj = Trajectory.load(args.trajectory, model)
@@ -76,7 +95,9 @@ def _setup(args: argparse.Namespace):
         model, cartesian=CartesianLimits(tool_speed_max_m_s=args.tool_speed_max)
     )
     monitor = RunMonitor(
-        MonitorConfig(force_limit_n=args.force_limit, tracking_tolerance_rad=args.tracking_tolerance),
+        MonitorConfig(
+            force_limit_n=args.force_limit, tracking_tolerance_rad=args.tracking_tolerance
+        ),
         joint_names=model.joint_names,
     )
     return model, traj, envelope, monitor
@@ -129,8 +150,12 @@ def run_dry_run(args: argparse.Namespace) -> int:
             ticks = {j.servo_id: j.to_ticks(v) for j, v in zip(joints, q0, strict=True)}
             with DynamixelChain(model.servo_ids, baudrate=1_000_000, initial_ticks=ticks) as chain:
                 driver = DynamixelDriver(
-                    chain.port, joints, model.joint_names, baudrate=1_000_000,
-                    rate_hz=model.controller_rate_hz, max_velocity=model.max_velocity,
+                    chain.port,
+                    joints,
+                    model.joint_names,
+                    baudrate=1_000_000,
+                    rate_hz=model.controller_rate_hz,
+                    max_velocity=model.max_velocity,
                     max_acceleration=model.max_acceleration,
                 )
                 try:
@@ -171,8 +196,12 @@ def run_play(args: argparse.Namespace) -> int:
         from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
 
         driver = DynamixelDriver(
-            args.port, joints_for_model(model), model.joint_names, baudrate=args.baudrate,
-            rate_hz=model.controller_rate_hz, max_velocity=model.max_velocity,
+            args.port,
+            joints_for_model(model),
+            model.joint_names,
+            baudrate=args.baudrate,
+            rate_hz=model.controller_rate_hz,
+            max_velocity=model.max_velocity,
             max_acceleration=model.max_acceleration,
         )
     try:
@@ -187,9 +216,8 @@ def run_play(args: argparse.Namespace) -> int:
 
 def run_example(args: argparse.Namespace) -> int:
     """Handler of ``hw example-trajectory``."""
-    from robots import get_robot
-
     from hw.samples import demo_trajectory
+    from robots import get_robot
 
     demo_trajectory(get_robot(args.robot)).save(args.out)
     print(f"wrote {args.out}")

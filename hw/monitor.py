@@ -106,7 +106,9 @@ class RunMonitor:
             self._tripped = StopReason(kind, detail, self._cycle, now_s)
         return self._tripped
 
-    def check(self, state: ArmState, commanded: np.ndarray | None, now_s: float) -> StopReason | None:
+    def check(
+        self, state: ArmState, commanded: np.ndarray | None, now_s: float
+    ) -> StopReason | None:
         """Run every check on one cycle's state.
 
         Args:
@@ -139,7 +141,10 @@ class RunMonitor:
         if self._last_stamp is None or stamp > self._last_stamp:
             self._last_stamp, self._last_stamp_host = stamp, now_s
         elif stamp < self._last_stamp:
-            return "stale_data", f"controller clock went backwards ({self._last_stamp} -> {stamp} s)"
+            return (
+                "stale_data",
+                f"controller clock went backwards ({self._last_stamp} -> {stamp} s)",
+            )
         age = now_s - (self._last_stamp_host if self._last_stamp_host is not None else now_s)
         if age > cfg.max_data_age_s:
             return (

@@ -213,10 +213,14 @@ def play(
         stop=outcome,
         stop_latency_s=latency,
         tracking_max_rad=err.max(axis=0) if rows else np.zeros(len(plan.joint_names)),
-        tracking_rms_rad=np.sqrt((err**2).mean(axis=0)) if rows else np.zeros(len(plan.joint_names)),
+        tracking_rms_rad=np.sqrt((err**2).mean(axis=0))
+        if rows
+        else np.zeros(len(plan.joint_names)),
         period_mean_s=float(periods.mean()) if periods.size else 0.0,
         period_jitter_s=float(periods.std()) if periods.size else 0.0,
-        late_cycles=int(np.sum(cycle_starts[:rows] - (t_start + np.arange(rows) * period) > period / 2)),
+        late_cycles=int(
+            np.sum(cycle_starts[:rows] - (t_start + np.arange(rows) * period) > period / 2)
+        ),
         elapsed_s=elapsed,
         log_t=log_t[:rows],
         log_commanded=log_cmd[:rows],

@@ -25,9 +25,9 @@ def format_table(report: PlayReport) -> str:
             f"{lat * 1e3:.1f} ms after the failed check; {report.stop.detail}"
         )
     lines.append(
-        f"  samples sent {report.samples_sent}/{report.samples_planned} in {report.elapsed_s:.2f} s; "
-        f"period {report.period_mean_s * 1e3:.3f} ms, jitter {report.period_jitter_s * 1e3:.3f} ms, "
-        f"late cycles {report.late_cycles}"
+        f"  samples sent {report.samples_sent}/{report.samples_planned} "
+        f"in {report.elapsed_s:.2f} s; period {report.period_mean_s * 1e3:.3f} ms, "
+        f"jitter {report.period_jitter_s * 1e3:.3f} ms, late cycles {report.late_cycles}"
     )
     width = max(len(n) for n in report.joint_names)
     lines.append(f"  {'joint'.ljust(width)}  max err (mrad)  rms err (mrad)")
@@ -84,14 +84,20 @@ def _plot(report: PlayReport, path: Path) -> None:
         c = colors[j % len(colors)]
         ax_q.plot(t, report.log_commanded[:, j], color=c, lw=1.2, label=f"{name} commanded")
         ax_q.plot(t, report.log_measured[:, j], color=c, lw=1.0, ls="--")
-        ax_e.plot(t, np.abs(report.log_commanded[:, j] - report.log_measured[:, j]) * 1e3,
-                  color=c, lw=1.0, label=name)
+        ax_e.plot(
+            t,
+            np.abs(report.log_commanded[:, j] - report.log_measured[:, j]) * 1e3,
+            color=c,
+            lw=1.0,
+            label=name,
+        )
     ax_q.set_ylabel("joint angle (rad)\nsolid: commanded, dashed: measured")
     ax_e.set_ylabel("|tracking error| (mrad)")
     ax_e.set_xlabel("time (s)")
     ax_e.legend(fontsize=7, ncol=3)
-    title = f"{report.robot}: " + ("completed" if report.completed else
-                                   f"stopped ({report.stop_reason.kind})")
+    title = f"{report.robot}: " + (
+        "completed" if report.completed else f"stopped ({report.stop_reason.kind})"
+    )
     ax_q.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=110)

@@ -233,9 +233,7 @@ def _first_breach(values: np.ndarray, limit: np.ndarray) -> tuple[int, int] | No
     return int(i), int(j)
 
 
-def check_trajectory(
-    traj: Trajectory, envelope: SafetyEnvelope, *, note: str = ""
-) -> LimitMargins:
+def check_trajectory(traj: Trajectory, envelope: SafetyEnvelope, *, note: str = "") -> LimitMargins:
     """Refuse a trajectory that breaks the envelope; return the margins it keeps.
 
     Args:
@@ -324,7 +322,14 @@ def _check_cartesian(
                 clearance = min(clearance, -deepest)
                 if deepest > 0:
                     raise SafetyViolation(
-                        src, i, t[i], "keep_out", deepest, 0.0, "m", None,
+                        src,
+                        i,
+                        t[i],
+                        "keep_out",
+                        deepest,
+                        0.0,
+                        "m",
+                        None,
                         f"an arm point is {deepest:.3f} m inside keep-out volume {vol.name!r}"
                         + (f"; {note}" if note else ""),
                     )
@@ -335,7 +340,9 @@ def _check_cartesian(
     )
 
 
-def resample(traj: Trajectory, rate_hz: float, envelope: SafetyEnvelope | None = None) -> Trajectory:
+def resample(
+    traj: Trajectory, rate_hz: float, envelope: SafetyEnvelope | None = None
+) -> Trajectory:
     """Resample to a controller rate with a C2 cubic spline, then re-check the envelope.
 
     The spline is clamped (zero velocity) at an end where the trajectory is at rest there,

@@ -229,14 +229,18 @@ def _numbers(source: str, key: str, value: Any, depth: int) -> list:
     if depth == 1:
         for i, v in enumerate(value):
             if isinstance(v, bool) or not isinstance(v, int | float):
-                raise TrajectoryError(source, f'key "{key}": expected a number, got {v!r}', sample=i)
+                raise TrajectoryError(
+                    source, f'key "{key}": expected a number, got {v!r}', sample=i
+                )
         return value
     for i, row in enumerate(value):
         if not isinstance(row, list):
             raise TrajectoryError(source, f'key "{key}": expected a list of numbers', sample=i)
         for v in row:
             if isinstance(v, bool) or not isinstance(v, int | float):
-                raise TrajectoryError(source, f'key "{key}": expected a number, got {v!r}', sample=i)
+                raise TrajectoryError(
+                    source, f'key "{key}": expected a number, got {v!r}', sample=i
+                )
     return value
 
 
@@ -254,7 +258,9 @@ def _check_structure(traj: Trajectory) -> None:
         )
     bad_t = np.flatnonzero(~np.isfinite(t))
     if bad_t.size:
-        raise TrajectoryError(src, f"times: expected a finite number, got {t[bad_t[0]]}", sample=int(bad_t[0]))
+        raise TrajectoryError(
+            src, f"times: expected a finite number, got {t[bad_t[0]]}", sample=int(bad_t[0])
+        )
     if t[0] < 0:
         raise TrajectoryError(src, f"times: expected the first time >= 0 s, got {t[0]}", sample=0)
     steps = np.diff(t)
@@ -267,7 +273,9 @@ def _check_structure(traj: Trajectory) -> None:
     finite = np.isfinite(q)
     if not finite.all():
         i, j = (int(v) for v in np.argwhere(~finite)[0])
-        raise TrajectoryError(src, f"position: expected a finite number, got {q[i, j]}", sample=i, joint=names[j])
+        raise TrajectoryError(
+            src, f"position: expected a finite number, got {q[i, j]}", sample=i, joint=names[j]
+        )
 
 
 def check_against_model(traj: Trajectory, model: JointModel) -> None:
@@ -278,7 +286,7 @@ def check_against_model(traj: Trajectory, model: JointModel) -> None:
     """
     src = traj.source
     if traj.robot != model.name:
-        raise TrajectoryError(src, f'robot: expected {model.name!r}, got {traj.robot!r}')
+        raise TrajectoryError(src, f"robot: expected {model.name!r}, got {traj.robot!r}")
     if tuple(traj.joint_names) != tuple(model.joint_names):
         raise TrajectoryError(
             src,

@@ -134,10 +134,12 @@ class ArmDriver(abc.ABC):
         try:
             return self._stop(state)
         except Exception as exc:  # a stop must report, never raise past the caller
-            return StopOutcome("failed", False, time.monotonic() - t0, f"{type(exc).__name__}: {exc}")
+            return StopOutcome(
+                "failed", False, time.monotonic() - t0, f"{type(exc).__name__}: {exc}"
+            )
 
     def rearm(self, *, confirm: bool) -> None:
-        """Allow motion commands again after a stop; ``confirm=True`` records a person's decision."""
+        """Allow motion commands again after a stop; ``confirm=True`` is a person's decision."""
         if confirm is not True:
             raise ValueError("rearm needs confirm=True: a person must decide to move again")
         self._stopped = False

@@ -83,7 +83,11 @@ class ServoJoint:
 
     def to_ticks(self, q_rad: float) -> int:
         """Joint angle (rad) to servo position (ticks, rounded)."""
-        return int(round(CENTER_TICKS + self.direction * (q_rad - self.zero_offset_rad) * self.ticks_per_rad))
+        return int(
+            round(
+                CENTER_TICKS + self.direction * (q_rad - self.zero_offset_rad) * self.ticks_per_rad
+            )
+        )
 
     def to_radians(self, ticks: float) -> float:
         """Servo position (ticks) to joint angle (rad)."""
@@ -130,7 +134,9 @@ class DynamixelDriver(ArmDriver):
     ) -> None:
         super().__init__()
         if len(joints) != len(joint_names):
-            raise ValueError(f"expected one ServoJoint per joint ({len(joint_names)}), got {len(joints)}")
+            raise ValueError(
+                f"expected one ServoJoint per joint ({len(joint_names)}), got {len(joints)}"
+            )
         if stop_mode not in ("hold", "torque_off"):
             raise ValueError(f"stop_mode: expected 'hold' or 'torque_off', got {stop_mode!r}")
         self.port = port
@@ -139,7 +145,9 @@ class DynamixelDriver(ArmDriver):
         self.baudrate = baudrate
         self._rate_hz = float(rate_hz)
         n = len(self.joints)
-        self.max_velocity = np.full(n, 2.0) if max_velocity is None else np.asarray(max_velocity, float)
+        self.max_velocity = (
+            np.full(n, 2.0) if max_velocity is None else np.asarray(max_velocity, float)
+        )
         self.max_acceleration = (
             np.full(n, 10.0) if max_acceleration is None else np.asarray(max_acceleration, float)
         )
@@ -222,9 +230,16 @@ class DynamixelDriver(ArmDriver):
                 self._write1(dxl, ADDR_TORQUE_ENABLE, 0, "torque off")
                 self._write1(dxl, ADDR_OPERATING_MODE, POSITION_MODE, "operating mode")
                 self._write1(dxl, ADDR_BUS_WATCHDOG, 0, "clear bus watchdog")
-                self._write4(dxl, ADDR_PROFILE_VELOCITY, j.velocity_units(self.max_velocity[k]), "profile velocity")
                 self._write4(
-                    dxl, ADDR_PROFILE_ACCELERATION, j.acceleration_units(self.max_acceleration[k]),
+                    dxl,
+                    ADDR_PROFILE_VELOCITY,
+                    j.velocity_units(self.max_velocity[k]),
+                    "profile velocity",
+                )
+                self._write4(
+                    dxl,
+                    ADDR_PROFILE_ACCELERATION,
+                    j.acceleration_units(self.max_acceleration[k]),
                     "profile acceleration",
                 )
             self._sync_write = GroupSyncWrite(port, self._packet, ADDR_GOAL_POSITION, 4)
@@ -251,7 +266,7 @@ class DynamixelDriver(ArmDriver):
         if comm != COMM_SUCCESS:
             comm = self._error_read.txRxPacket()  # one retry, as for the state read
         if comm != COMM_SUCCESS:
-            return [f"hardware error read failed: {self._packet.getTxRxResult(comm)}"]
+            raise DriverError(f"hardware error read failed: {self._packet.getTxRxResult(comm)}")
         out = []
         for j in self.joints:
             bits = self._error_read.getData(j.servo_id, ADDR_HARDWARE_ERROR, 1)
@@ -358,7 +373,9 @@ class DynamixelDriver(ArmDriver):
         except Exception as exc:
             if state is None:
                 return StopOutcome(
-                    "none", False, time.monotonic() - t0,
+                    "none",
+                    False,
+                    time.monotonic() - t0,
                     f"cannot read the servos ({exc}); the bus watchdog stops them",
                 )
             q = state.q
@@ -366,7 +383,9 @@ class DynamixelDriver(ArmDriver):
             self._send_ticks([j.to_ticks(v) for j, v in zip(self.joints, q, strict=True)])
         except Exception as exc:
             return StopOutcome(
-                "hold", False, time.monotonic() - t0,
+                "hold",
+                False,
+                time.monotonic() - t0,
                 f"hold command failed ({exc}); the bus watchdog stops the servos",
             )
         return StopOutcome("hold", True, time.monotonic() - t0, "goal set to the present position")

@@ -20,6 +20,7 @@ from __future__ import annotations
 import faulthandler
 import socket
 import struct
+import sys
 import threading
 import time
 from collections.abc import Callable, Sequence
@@ -52,7 +53,9 @@ def probe_controller(host: str, timeout_s: float) -> str:
         try:
             return socket.create_connection((host, port), timeout=left())
         except TimeoutError:
-            raise ConnectTimeout(f"{host}:{port} did not accept a connection in {timeout_s} s") from None
+            raise ConnectTimeout(
+                f"{host}:{port} did not accept a connection in {timeout_s} s"
+            ) from None
         except OSError as exc:
             raise DriverError(f"nothing answers on {host}:{port} ({exc.strerror or exc})") from None
 
@@ -96,9 +99,7 @@ def probe_controller(host: str, timeout_s: float) -> str:
     return version
 
 
-def _bounded(
-    fn: Callable[[], object], timeout_s: float
-) -> tuple[bool, object, threading.Thread]:
+def _bounded(fn: Callable[[], object], timeout_s: float) -> tuple[bool, object, threading.Thread]:
     """Run ``fn`` in a daemon thread; return (finished, result or exception, the thread)."""
     box: list = []
 
@@ -124,9 +125,13 @@ class URDriver(ArmDriver):
         lookahead_s, gain: servoJ smoothing (0.03-0.2 s, 100-2000).
         stop_deceleration: rad/s^2 for the deceleration ramp and ``servoStop``.
         watchdog_hz: the controller stops the program if our commands arrive slower than this
-            (set when streaming starts).
+            (set when streaming starts). 5 Hz (200 ms) rides out scheduling hiccups of a host
+            without a real-time kernel; the monitor's 50 ms freshness check acts first.
         hard_watchdog: end the process if a ur_rtde constructor hangs despite the probe.
     """
+
+    #: ur_rtde interfaces that could not be shut down (a thread still inside them).
+    _quarantine: list = []
 
     def __init__(
         self,
@@ -137,7 +142,7 @@ class URDriver(ArmDriver):
         lookahead_s: float = 0.1,
         gain: float = 300.0,
         stop_deceleration: float = 4.0,
-        watchdog_hz: float = 10.0,
+        watchdog_hz: float = 5.0,
         hard_watchdog: bool = True,
     ) -> None:
         super().__init__()
@@ -174,7 +179,8 @@ class URDriver(ArmDriver):
 
         if self.hard_watchdog:
             # ur_rtde holds the GIL while connecting: only a C-level timer can still act.
-            faulthandler.dump_traceback_later(timeout_s + 10.0, exit=True)
+            # (faulthandler has a single timer: this replaces any other dump_traceback_later.)
+            faulthandler.dump_traceback_later(timeout_s + 10.0, exit=True, file=sys.__stderr__)
         try:
             self._rtde_r = rtde_receive.RTDEReceiveInterface(self.host, self.frequency_hz)
             self._rtde_c = rtde_control.RTDEControlInterface(self.host, self.frequency_hz)
@@ -184,7 +190,9 @@ class URDriver(ArmDriver):
         finally:
             if self.hard_watchdog:
                 faulthandler.cancel_dump_traceback_later()
-        major = int(self.polyscope_version.split(".")[0].split()[-1]) if self.polyscope_version else 5
+        major = (
+            int(self.polyscope_version.split(".")[0].split()[-1]) if self.polyscope_version else 5
+        )
         if self.frequency_hz > 0:
             self._rate = float(self.frequency_hz)
         else:
@@ -267,25 +275,37 @@ class URDriver(ArmDriver):
             return StopOutcome("none", False, 0.0, "not connected")
         if not (r.isConnected() and c.isConnected()):
             return StopOutcome(
-                "none", False, time.monotonic() - t0,
+                "none",
+                False,
+                time.monotonic() - t0,
                 f"link lost: no command can reach the controller; its RTDE watchdog "
                 f"({self.watchdog_hz:g} Hz) stops the program",
             )
         if state is not None and state.protective_stop:
-            return StopOutcome("controller", True, time.monotonic() - t0,
-                               "the controller is already in a protective stop")
+            return StopOutcome(
+                "controller",
+                True,
+                time.monotonic() - t0,
+                "the controller is already in a protective stop",
+            )
         steps = self._decelerate()
         finished, result, thread = _bounded(lambda: c.servoStop(self.stop_deceleration), 0.5)
         if not finished:
             self._pending = thread
             return StopOutcome(
-                "ramp", False, time.monotonic() - t0,
+                "ramp",
+                False,
+                time.monotonic() - t0,
                 f"decelerated over {steps} cycles; servoStop did not return within 0.5 s "
                 "(stream frozen?)",
             )
         ok = result is True
-        return StopOutcome("ramp+servoStop", ok, time.monotonic() - t0,
-                           f"decelerated over {steps} cycles; servoStop returned {result!r}")
+        return StopOutcome(
+            "ramp+servoStop",
+            ok,
+            time.monotonic() - t0,
+            f"decelerated over {steps} cycles; servoStop returned {result!r}",
+        )
 
     def close(self) -> None:
         """Stop the control script and disconnect, each within a bounded time."""
@@ -295,12 +315,15 @@ class URDriver(ArmDriver):
             # A stop command is still blocked inside ur_rtde; ur_rtde gives up on a frozen
             # stream by itself within a few seconds.
             self._pending.join(5.0)
-        if c is not None and (self._pending is None or not self._pending.is_alive()):
+        wedged = self._pending is not None and self._pending.is_alive()
+        self._pending = None
+        if c is not None and not wedged:
             if c.isConnected():
                 _bounded(c.stopScript, 1.0)
-            _bounded(c.disconnect, 2.0)
-        elif c is not None:
-            self._leaked = c  # still in use by a blocked thread: destroying it would crash
-        self._pending = None
-        if r is not None:
-            _bounded(r.disconnect, 2.0)
+            wedged = not _bounded(c.disconnect, 2.0)[0]
+        if c is not None and wedged:
+            # Destroying an interface that a ur_rtde thread still uses crashes the process;
+            # keep it for the life of the process instead.
+            URDriver._quarantine.append(c)
+        if r is not None and not _bounded(r.disconnect, 2.0)[0]:
+            URDriver._quarantine.append(r)

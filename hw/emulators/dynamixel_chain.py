@@ -39,16 +39,42 @@ REALTIME_TICK, MOVING, PRESENT_CURRENT, PRESENT_VELOCITY, PRESENT_POSITION = 120
 PRESENT_TEMPERATURE = 146
 EEPROM_END = 64
 XM430_W350_MODEL = 1020
-BAUD_CODES = {0: 9600, 1: 57600, 2: 115200, 3: 1_000_000, 4: 2_000_000, 5: 3_000_000,
-              6: 4_000_000, 7: 4_500_000}
+BAUD_CODES = {
+    0: 9600,
+    1: 57600,
+    2: 115200,
+    3: 1_000_000,
+    4: 2_000_000,
+    5: 3_000_000,
+    6: 4_000_000,
+    7: 4_500_000,
+}
 HW_ERR_OVERLOAD = 0x20
 VELOCITY_UNIT_RPM = 0.229
 
 
 def _termios_speeds() -> dict[int, int]:
     speeds = {}
-    for bps in (9600, 19200, 38400, 57600, 115200, 230400, 460800, 500000, 576000, 921600,
-                1000000, 1152000, 1500000, 2000000, 2500000, 3000000, 3500000, 4000000):
+    for bps in (
+        9600,
+        19200,
+        38400,
+        57600,
+        115200,
+        230400,
+        460800,
+        500000,
+        576000,
+        921600,
+        1000000,
+        1152000,
+        1500000,
+        2000000,
+        2500000,
+        3000000,
+        3500000,
+        4000000,
+    ):
         const = getattr(termios, f"B{bps}", None)
         if const is not None:
             speeds[const] = bps
@@ -96,7 +122,12 @@ class EmulatedServo:
 
     def _sync_present(self) -> None:
         struct.pack_into("<i", self.table, PRESENT_POSITION, int(round(self.position)))
-        struct.pack_into("<i", self.table, PRESENT_VELOCITY, int(round(self.velocity / 4096 * 60 / VELOCITY_UNIT_RPM)))
+        struct.pack_into(
+            "<i",
+            self.table,
+            PRESENT_VELOCITY,
+            int(round(self.velocity / 4096 * 60 / VELOCITY_UNIT_RPM)),
+        )
         self.table[MOVING] = 1 if abs(self.velocity) > 1e-6 else 0
 
     def advance(self, dt: float, now: float) -> None:
@@ -127,8 +158,13 @@ class EmulatedServo:
 class DynamixelChain:
     """A chain of emulated servos behind one pseudo-terminal (see the module docstring)."""
 
-    def __init__(self, servo_ids: Iterable[int], *, baudrate: int = 57600,
-                 initial_ticks: dict[int, int] | None = None) -> None:
+    def __init__(
+        self,
+        servo_ids: Iterable[int],
+        *,
+        baudrate: int = 57600,
+        initial_ticks: dict[int, int] | None = None,
+    ) -> None:
         codes = {v: k for k, v in BAUD_CODES.items()}
         if baudrate not in codes:
             raise ValueError(f"baudrate: expected one of {sorted(codes)}, got {baudrate}")
@@ -176,7 +212,9 @@ class DynamixelChain:
     def inject(self, dxl_id: int, fault: str) -> None:
         """Inject ``"no_reply"``, ``"corrupt"``, ``"overload"`` or ``"unplugged"`` on one servo."""
         if fault not in ("no_reply", "corrupt", "overload", "unplugged"):
-            raise ValueError(f"fault: expected no_reply, corrupt, overload or unplugged, got {fault!r}")
+            raise ValueError(
+                f"fault: expected no_reply, corrupt, overload or unplugged, got {fault!r}"
+            )
         with self._lock:
             s = self.servos[dxl_id]
             if fault == "overload":
@@ -258,7 +296,8 @@ class DynamixelChain:
     def _listening(self, port_baud: int | None) -> list[EmulatedServo]:
         """Servos that can hear the adapter (plugged in, same baud rate)."""
         return [
-            s for s in self.servos.values()
+            s
+            for s in self.servos.values()
             if "unplugged" not in s.faults
             and (port_baud is None or BAUD_CODES[s.baud_code] == port_baud)
         ]
@@ -337,7 +376,9 @@ class DynamixelChain:
         if addr <= GOAL_POSITION < addr + len(data):
             if s.watchdog_tripped:
                 return dp.ERR_DATA_RANGE
-            s.goal_writes.append((now, int.from_bytes(data[GOAL_POSITION - addr :][:4], "little", signed=True)))
+            s.goal_writes.append(
+                (now, int.from_bytes(data[GOAL_POSITION - addr :][:4], "little", signed=True))
+            )
         if addr == TORQUE_ENABLE and data[:1] == b"\x01" and s.table[HARDWARE_ERROR]:
             return dp.ERR_RESULT_FAIL  # torque stays off until a reboot clears the error
         s.table[addr : addr + len(data)] = data

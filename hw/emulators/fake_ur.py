@@ -87,7 +87,10 @@ class _Controller:
         self.watchdog_hz = 0.0
         self.last_control_input = time.monotonic()
         self.stats: dict = {
-            "commands": [], "unsupported": [], "not_found": [], "watchdog_tripped": False,
+            "commands": [],
+            "unsupported": [],
+            "not_found": [],
+            "watchdog_tripped": False,
             "scripts_received": 0,
         }
 
@@ -101,7 +104,7 @@ class _Controller:
                 self.end_program()
             return
         if self.watchdog_hz > 0 and now - self.last_control_input > 1.0 / self.watchdog_hz:
-            self.stats["watchdog_tripped"] = True
+            self.stats["watchdog_tripped"] = round(now - self.last_control_input, 4)
             self.begin_stop(10.0)
             self.end_program()
             return
@@ -301,8 +304,11 @@ def _listen(port: int) -> socket.socket:
 def _serve(conn, q0: list[float], rate_hz: float, servo_tau_s: float) -> None:  # child process
     ctl = _Controller(np.asarray(q0, float), rate_hz, servo_tau_s)
     try:
-        listeners = {RTDE_PORT: _listen(RTDE_PORT), DASHBOARD_PORT: _listen(DASHBOARD_PORT),
-                     SCRIPT_PORT: _listen(SCRIPT_PORT)}
+        listeners = {
+            RTDE_PORT: _listen(RTDE_PORT),
+            DASHBOARD_PORT: _listen(DASHBOARD_PORT),
+            SCRIPT_PORT: _listen(SCRIPT_PORT),
+        }
     except OSError as exc:
         conn.send(("error", f"cannot listen on 127.0.0.1: {exc}"))
         return
@@ -338,9 +344,14 @@ def _serve(conn, q0: list[float], rate_hz: float, servo_tau_s: float) -> None:  
                 return
             if op == "stats":
                 s = dict(ctl.stats)
-                s.update(q=ctl.q.tolist(), program_running=ctl.program_running,
-                         protective=ctl.protective, mode=ctl.mode, frozen=frozen,
-                         clients=len(rtde))
+                s.update(
+                    q=ctl.q.tolist(),
+                    program_running=ctl.program_running,
+                    protective=ctl.protective,
+                    mode=ctl.mode,
+                    frozen=frozen,
+                    clients=len(rtde),
+                )
                 conn.send(("stats", s))
             elif op == "drop":
                 drop_all()
@@ -360,7 +371,9 @@ def _serve(conn, q0: list[float], rate_hz: float, servo_tau_s: float) -> None:  
         timeout = max(0.0, next_tick - now)
         socks = list(listeners.values()) + list(rtde) + list(dash) + list(script)
         try:
-            readable, _, _ = select.select(socks, [], [], min(timeout, 0.002)) if socks else ([], [], [])
+            readable, _, _ = (
+                select.select(socks, [], [], min(timeout, 0.002)) if socks else ([], [], [])
+            )
         except (OSError, ValueError):
             readable = []
         if not socks:
@@ -444,14 +457,18 @@ def _rtde_packets(ctl: _Controller, c: _RtdeClient, data: bytes, now: float) -> 
             freq = struct.unpack(">d", payload[:8])[0]
             names = [n for n in payload[8:].decode().split(",") if n]
             types = [rw.variable_type(n) or "NOT_FOUND" for n in names]
-            ctl.stats["not_found"] += [n for n, t in zip(names, types, strict=True) if t == "NOT_FOUND"]
+            ctl.stats["not_found"] += [
+                n for n, t in zip(names, types, strict=True) if t == "NOT_FOUND"
+            ]
             c.out_names, c.out_types = names, types
             c.every = max(1, int(round(ctl.rate / freq))) if freq > 0 else 1
             reply = rw.pack(kind, b"\x01" + ",".join(types).encode())
         elif kind == rw.SETUP_INPUTS:
             names = [n for n in payload.decode().split(",") if n]
             types = [rw.variable_type(n) or "NOT_FOUND" for n in names]
-            ctl.stats["not_found"] += [n for n, t in zip(names, types, strict=True) if t == "NOT_FOUND"]
+            ctl.stats["not_found"] += [
+                n for n, t in zip(names, types, strict=True) if t == "NOT_FOUND"
+            ]
             rid = len(c.inputs) + 1
             c.inputs[rid] = (names, types)
             reply = rw.pack(kind, bytes([rid]) + ",".join(types).encode())
@@ -535,8 +552,10 @@ class FakeUR:
         ctx = mp.get_context("spawn")
         parent, child = ctx.Pipe()
         self._proc = ctx.Process(
-            target=_serve, args=(child, self.q0, self.rate_hz, self.servo_tau_s),
-            name="fake-ur", daemon=True,
+            target=_serve,
+            args=(child, self.q0, self.rate_hz, self.servo_tau_s),
+            name="fake-ur",
+            daemon=True,
         )
         self._proc.start()
         self._conn = parent
@@ -563,7 +582,9 @@ class FakeUR:
     def inject(self, fault: str, value: float | None = None) -> None:
         """Inject ``"drop"``, ``"freeze"``, ``"protective_stop"`` or ``"force"`` (newtons)."""
         if fault not in ("drop", "freeze", "protective_stop", "force"):
-            raise ValueError(f"fault: expected drop, freeze, protective_stop or force, got {fault!r}")
+            raise ValueError(
+                f"fault: expected drop, freeze, protective_stop or force, got {fault!r}"
+            )
         self._ask(fault) if value is None else self._ask(fault, value)
 
     def stats(self) -> dict:
@@ -572,7 +593,9 @@ class FakeUR:
 
     def motion_commands_after(self, t_monotonic: float) -> list[tuple[float, int]]:
         """Motion commands (servoJ, moveJ, speedJ, ...) received after host time ``t``."""
-        return [(t, c) for t, c in self.stats()["commands"] if t > t_monotonic and c in MOTION_COMMANDS]
+        return [
+            (t, c) for t, c in self.stats()["commands"] if t > t_monotonic and c in MOTION_COMMANDS
+        ]
 
     def close(self) -> None:
         """Stop the process (politely, then by force); idempotent."""

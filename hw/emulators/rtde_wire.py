@@ -99,12 +99,29 @@ _OUTPUT_TYPES = {
     "external_force_torque": "VECTOR6D",
 }
 _VECTOR6D = {
-    "target_q", "target_qd", "target_qdd", "target_current", "target_moment", "actual_q",
-    "actual_qd", "actual_current", "actual_current_window", "joint_control_output",
-    "actual_TCP_pose", "actual_TCP_speed", "actual_TCP_force", "target_TCP_pose",
-    "target_TCP_speed", "joint_temperatures", "actual_joint_voltage", "payload_inertia",
-    "ft_raw_wrench", "joint_position_deviation_ratio", "actual_current_as_torque",
-    "target_current_as_torque", "joint_max_temperature"
+    "target_q",
+    "target_qd",
+    "target_qdd",
+    "target_current",
+    "target_moment",
+    "actual_q",
+    "actual_qd",
+    "actual_current",
+    "actual_current_window",
+    "joint_control_output",
+    "actual_TCP_pose",
+    "actual_TCP_speed",
+    "actual_TCP_force",
+    "target_TCP_pose",
+    "target_TCP_speed",
+    "joint_temperatures",
+    "actual_joint_voltage",
+    "payload_inertia",
+    "ft_raw_wrench",
+    "joint_position_deviation_ratio",
+    "actual_current_as_torque",
+    "target_current_as_torque",
+    "joint_max_temperature",
 }
 _REGISTER = re.compile(r"^(input|output)_(int|double|bit)_register_(\d+)$")
 

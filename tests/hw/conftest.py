@@ -3,7 +3,10 @@
 from __future__ import annotations
 
 import faulthandler
+import sys
+
 import pytest
+
 from robots import get_robot
 
 TEST_TIME_LIMIT_S = 60.0
@@ -15,7 +18,7 @@ def hang_guard():
 
     ``faulthandler`` fires from a C thread, so it works even while ur_rtde holds the GIL.
     """
-    faulthandler.dump_traceback_later(TEST_TIME_LIMIT_S, exit=True)
+    faulthandler.dump_traceback_later(TEST_TIME_LIMIT_S, exit=True, file=sys.__stderr__)
     try:
         yield
     finally:

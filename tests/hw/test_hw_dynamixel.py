@@ -29,9 +29,14 @@ def chain(omx):
 
 def _driver(chain, model, **kw):
     d = DynamixelDriver(
-        chain.port, joints_for_model(model), model.joint_names, baudrate=BAUD,
-        rate_hz=model.controller_rate_hz, max_velocity=model.max_velocity,
-        max_acceleration=model.max_acceleration, **kw,
+        chain.port,
+        joints_for_model(model),
+        model.joint_names,
+        baudrate=BAUD,
+        rate_hz=model.controller_rate_hz,
+        max_velocity=model.max_velocity,
+        max_acceleration=model.max_acceleration,
+        **kw,
     )
     d.connect(1.0)
     return d
@@ -39,8 +44,9 @@ def _driver(chain, model, **kw):
 
 def _play(driver, model, duration_s=2.0):
     traj = smooth_move(model, [0.4, 0.25, -0.25, 0.2], duration_s=duration_s)
-    return play(traj, driver, RunMonitor(joint_names=model.joint_names),
-                SafetyEnvelope.from_model(model))
+    return play(
+        traj, driver, RunMonitor(joint_names=model.joint_names), SafetyEnvelope.from_model(model)
+    )
 
 
 def test_plays_to_completion_with_small_tracking_error(chain, omx):
@@ -53,7 +59,10 @@ def test_plays_to_completion_with_small_tracking_error(chain, omx):
     assert report.samples_sent == report.samples_planned
     assert report.tracking_max_rad.max() < 0.02
     final = [chain.position_ticks(i) for i in omx.servo_ids]
-    expected = [j.to_ticks(v) for j, v in zip(joints_for_model(omx), omx.home + [0.4, 0.25, -0.25, 0.2], strict=True)]
+    expected = [
+        j.to_ticks(v)
+        for j, v in zip(joints_for_model(omx), omx.home + [0.4, 0.25, -0.25, 0.2], strict=True)
+    ]
     assert max(abs(a - b) for a, b in zip(final, expected, strict=True)) <= 2
 
 

@@ -87,8 +87,13 @@ def test_play_completes_on_simulated_arm(omx):
 )
 def test_injected_fault_stops_and_nothing_moves_after(omx, fault, kind):
     arm = _arm(omx)
-    value = {"frozen": True, "connected": False, "protective_stop": True,
-             "faults": ("servo 13: overload",), "tool_force_n": 30.0}[fault]
+    value = {
+        "frozen": True,
+        "connected": False,
+        "protective_stop": True,
+        "faults": ("servo 13: overload",),
+        "tool_force_n": 30.0,
+    }[fault]
     trigger = later(0.4, lambda: setattr(arm, fault, value))
     traj = smooth_move(omx, [0.3, 0.2, -0.2, 0.1], duration_s=1.5)
     report = play(traj, arm, RunMonitor(), SafetyEnvelope.from_model(omx))

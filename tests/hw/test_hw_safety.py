@@ -77,7 +77,9 @@ def test_tool_speed_cap(omx):
     assert err.value.quantity == "tool_speed" and err.value.limit == 0.25
     # Outside the speed zone the cap does not apply.
     far = KeepOutSphere("person", (5.0, 5.0, 5.0), 0.5)
-    check_trajectory(traj, SafetyEnvelope.from_model(omx, cartesian=CartesianLimits(speed_zone=far)))
+    check_trajectory(
+        traj, SafetyEnvelope.from_model(omx, cartesian=CartesianLimits(speed_zone=far))
+    )
 
 
 @pytest.mark.parametrize("shape", ["sphere", "box"])

@@ -32,7 +32,9 @@ def test_round_trip_within_half_a_tick(joint):
 def test_centre_direction_and_scale():
     j = ServoJoint(1, zero_offset_rad=0.5, direction=-1, gear_ratio=2.0)
     assert j.to_ticks(0.5) == 2048
-    assert j.to_ticks(0.5 + math.pi / 2) == 2048 - 2048  # quarter turn of the joint, half of the servo
+    assert (
+        j.to_ticks(0.5 + math.pi / 2) == 2048 - 2048
+    )  # quarter turn of the joint, half of the servo
     assert ServoJoint(1).to_ticks(math.pi) == 4096
 
 

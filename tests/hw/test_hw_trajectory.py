@@ -67,19 +67,27 @@ def test_validation_errors_name_file_and_sample(tmp_path, overrides, expected):
 def test_non_finite_position_names_sample_and_joint(tmp_path):
     path = tmp_path / "nan.json"
     path.write_text(
-        json.dumps({
-            "format": FORMAT, "robot": "open-manipulator-x",
-            "joint_names": ["joint1", "joint2", "joint3", "joint4"], "times": [0.0, 1.0],
-            "positions": [[0, 0, 0, 0], [0, 0, float("nan"), 0]],
-        })
+        json.dumps(
+            {
+                "format": FORMAT,
+                "robot": "open-manipulator-x",
+                "joint_names": ["joint1", "joint2", "joint3", "joint4"],
+                "times": [0.0, 1.0],
+                "positions": [[0, 0, 0, 0], [0, 0, float("nan"), 0]],
+            }
+        )
     )
-    with pytest.raises(TrajectoryError, match=r"sample 1, joint 'joint3': position: expected a finite"):
+    with pytest.raises(
+        TrajectoryError, match=r"sample 1, joint 'joint3': position: expected a finite"
+    ):
         Trajectory.load(path)
 
 
 def test_position_limit_error_names_file_sample_joint_and_limit(tmp_path, omx):
     upper2 = float(omx.upper[1])
-    path = _write(tmp_path / "far.json", positions=[[0, 0, 0, 0], [0, upper2 + 0.1, 0, 0], [0, 0, 0, 0]])
+    path = _write(
+        tmp_path / "far.json", positions=[[0, 0, 0, 0], [0, upper2 + 0.1, 0, 0], [0, 0, 0, 0]]
+    )
     with pytest.raises(TrajectoryError) as err:
         Trajectory.load(path)
     msg = str(err.value)

@@ -1,0 +1,77 @@
+"""The hw commands: dry-run end to end, and play's refusal without the confirmation flag."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+import pytest
+
+from hw.cli import CONFIRM_FLAG, EXIT_COMPLETED, EXIT_REFUSED, add_hw_commands, main
+
+pytestmark = pytest.mark.hw
+
+
+def _parse(argv):
+    parser = argparse.ArgumentParser()
+    add_hw_commands(parser.add_subparsers(dest="command", required=True))
+    return parser.parse_args(argv)
+
+
+def test_play_refuses_without_the_confirmation_flag(tmp_path, capsys, monkeypatch):
+    import hw.drivers.ur as ur
+
+    def no_connect(*a, **k):
+        raise AssertionError("play must not connect without the confirmation flag")
+
+    monkeypatch.setattr(ur.URDriver, "connect", no_connect)
+    args = _parse(["hw", "play", str(tmp_path / "t.json"), "--robot", "ur5e", "--host", "10.0.0.2"])
+    assert args.func(args) == EXIT_REFUSED
+    assert CONFIRM_FLAG in capsys.readouterr().err
+
+
+def test_play_needs_host_or_port():
+    with pytest.raises(SystemExit):
+        _parse(["hw", "play", "t.json", "--robot", "ur5e", CONFIRM_FLAG])
+
+
+def test_dry_run_open_manipulator_end_to_end(tmp_path, capsys):
+    traj = tmp_path / "omx.json"
+    assert main(["example-trajectory", "--robot", "open-manipulator-x", str(traj)]) == 0
+    out = tmp_path / "out"
+    assert (
+        main(["dry-run", str(traj), "--robot", "open-manipulator-x", "--out", str(out)])
+        == EXIT_COMPLETED
+    )
+    text = capsys.readouterr().out
+    assert "completed" in text and "joint4" in text
+    report = json.loads((out / "report.json").read_text())
+    assert report["completed"] and report["samples_sent"] == report["samples_planned"]
+    assert (out / "tracking.png").stat().st_size > 10_000
+
+
+def test_dry_run_refuses_a_trajectory_over_the_tool_speed_cap(tmp_path, capsys):
+    traj = tmp_path / "omx.json"
+    main(["example-trajectory", "--robot", "open-manipulator-x", str(traj)])
+    code = main(["dry-run", str(traj), "--robot", "open-manipulator-x", "--tool-speed-max", "0.05"])
+    assert code == EXIT_REFUSED
+    assert "tool_speed" in capsys.readouterr().err
+
+
+@pytest.mark.serial
+def test_dry_run_ur5e_end_to_end(tmp_path, capsys):
+    traj = tmp_path / "ur5e.json"
+    main(["example-trajectory", "--robot", "ur5e", str(traj)])
+    out = tmp_path / "out"
+    assert main(["dry-run", str(traj), "--robot", "ur5e", "--out", str(out)]) == EXIT_COMPLETED
+    assert json.loads((out / "report.json").read_text())["rate_hz"] == 500.0
+
+
+def test_importing_hw_loads_no_vendor_sdk():
+    import subprocess
+    import sys
+
+    sdks = "('rtde_control', 'rtde_receive', 'dynamixel_sdk')"
+    code = f"import hw, hw.drivers, hw.cli, sys; print([m for m in {sdks} if m in sys.modules])"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert out.stdout.strip() == "[]", out.stderr
