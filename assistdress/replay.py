@@ -14,7 +14,8 @@ from assistdress.build import build_models, capsule_specs
 from assistdress.scenario import load_scenario
 
 
-def render_run(folder: Path, times, cameras, out: Path, size=(480, 360)) -> Path:
+def render_run(folder: Path, times, cameras, out: Path, size=(480, 360), target=None,
+               distance: float | None = None) -> Path:
     """A contact sheet (rows: times, columns: cameras) of a run folder, as PNG."""
     import imageio.v3 as iio
 
@@ -53,7 +54,8 @@ def render_run(folder: Path, times, cameras, out: Path, size=(480, 360)) -> Path
             w.add_cloth(Garment(g.name, frames[k].astype(float), faces, {}, {}, g.material), models.material)
             row = []
             for yaw, pitch in cameras:
-                cam = Camera(sc.sim.camera_target, sc.sim.camera_distance_m, yaw, pitch, size[0], size[1])
+                cam = Camera(target or sc.sim.camera_target, distance or sc.sim.camera_distance_m, yaw, pitch,
+                             size[0], size[1])
                 row.append(render_frame(w, cam))
             rows.append(np.concatenate(row, axis=1))
     sheet = np.concatenate(rows, axis=0)

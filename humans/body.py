@@ -418,7 +418,7 @@ class Human:
                 "pelvis_ty": y,
                 "pelvis_tz": self.standing_root_height(),
                 "pelvis_rz": yaw,
-                **RELAXED_ARMS,
+                **self.relaxed_arms,
             }
         )
 
@@ -437,9 +437,21 @@ class Human:
                 "r_hip_flexion": np.pi / 2,
                 "l_knee": np.pi / 2,
                 "r_knee": np.pi / 2,
-                **RELAXED_ARMS,
+                **self.relaxed_arms,
             }
         )
+
+    @cached_property
+    def relaxed_arms(self) -> dict[str, float]:
+        """Arms a little away from the sides, opened just enough for this body's build that
+        the spheres of arm and torso do not overlap (Eq. 1)."""
+        arms = dict(RELAXED_ARMS)
+        base = self.pose({"pelvis_tz": self.standing_root_height()})
+        for abduction in np.arange(0.3, 0.9, 0.05):
+            arms["l_shoulder_abduction"] = arms["r_shoulder_abduction"] = float(abduction)
+            if self.tree.penetration(self.pose(arms, base), self.collision_pairs) <= 0:
+                break
+        return arms
 
     @cached_property
     def collision_rest(self) -> np.ndarray:

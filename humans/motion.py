@@ -69,7 +69,7 @@ class ReferenceMotion:
     def at(self, t: float) -> np.ndarray:
         """The reference pose at time ``t`` (held constant outside the keyframes)."""
         if self._spline is None:
-            return self.poses[0].copy()
+            return self.tree.clamp(self.poses[0])
         t = float(np.clip(t, self.times[0], self.times[-1]))
         return self.tree.clamp(self._spline(t))
 

@@ -48,6 +48,7 @@ class Stretch(FollowPath):
             [PositionTarget(eff.link, eff.center, p + 0.2 * d, weight=50.0)],
             directions=stretch_goals(segments, d, weight=1.0),
             anchors=[Anchor(anchor_link, anchor_local)],
+            exact=False,
         )
         path, methods = plan_through(a, [key], active, ctx.rng, float(self.param("duration_s")))
         self.record.details = {"stretch_direction": np.round(d, 3).tolist(), "legs": methods}

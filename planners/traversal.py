@@ -32,17 +32,23 @@ class FollowPath(Action):
         return False
 
 
-def solve_keyframe(actor, active, targets, **kwargs) -> np.ndarray:
+def solve_keyframe(actor, active, targets, exact: bool = True, **kwargs) -> np.ndarray:
     """A collision-free IK keyframe (Eq. 1) with a few mm of clearance so RRT can start there.
 
+    Args:
+        exact: the targets must be met (within 3 cm); otherwise they only pull (soft
+            targets, as in Stretch) and any collision-free pose is accepted.
+
     Raises:
-        RuntimeError: when no pose meets the targets within 3 cm.
+        RuntimeError: when the targets are missed (``exact``) or no collision-free pose exists.
     """
     from planners.ik import CollisionFreeIK
 
     ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=0.005)
     res = ik.solve(actor.q, active, targets, **kwargs)
-    if not res.success and res.position_error > 0.03:
+    if res.max_penetration > 1e-3:
+        raise RuntimeError(f"no collision-free keyframe: {res.message}")
+    if exact and not res.success and res.position_error > 0.03:
         raise RuntimeError(
             f"no keyframe pose: {res.message} ({100 * res.position_error:.1f} cm off)"
         )

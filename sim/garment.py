@@ -269,6 +269,8 @@ def read_obj(path: Path) -> tuple[np.ndarray, np.ndarray]:
             continue
         try:
             if parts[0] == "v":
+                if len(parts) < 4:
+                    raise MeshError(f"{path}:{lineno}: a vertex needs 3 coordinates")
                 verts.append([float(x) for x in parts[1:4]])
             elif parts[0] == "f":
                 ids = [int(p.split("/")[0]) for p in parts[1:]]

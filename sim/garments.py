@@ -82,6 +82,7 @@ class TorsoStyle:
     sleeves: bool
     sleeve_fraction: float = 1.0  # sleeve length as a fraction of the arm
     sleeve_droop: float = 0.7  # sleeve axis below horizontal (rad)
+    sleeve_sweep: float = 0.0  # sleeve axis swept backward from lateral (rad)
     armhole_depth: float = 0.20
     cuff_ease: float = 0.03
     material: str = "cotton"
@@ -91,10 +92,12 @@ ROBE = TorsoStyle(
     "robe",
     hem_z_offset=-0.35,
     ease=0.07,
-    front_gap=0.80,
+    front_gap=1.05,
     sleeves=True,
     armhole_depth=0.22,
     cuff_ease=0.04,
+    sleeve_droop=0.5,
+    sleeve_sweep=0.35,
     material="terry",
 )
 JACKET = TorsoStyle(
@@ -159,7 +162,14 @@ def _torso(sz: GarmentSizing, st: TorsoStyle, h: float):
             half = width / (2 * b_body)
             i_lo = int(np.argmin(np.abs(theta - (center - half))))
             i_hi = int(np.argmin(np.abs(theta - (center + half))))
-            i_hi = max(i_hi, i_lo + 2)
+            if center - half <= g + 0.05:
+                raise ValueError(
+                    f"{st.name}: the armhole reaches the open front (front_gap {st.front_gap} rad "
+                    "is too wide for the armhole); narrow the gap or the armhole"
+                )
+            # Keep at least one column of cloth between the armhole and the front edge.
+            i_lo = int(np.clip(i_lo, 1, n_theta - 3))
+            i_hi = int(np.clip(max(i_hi, i_lo + 2), i_lo + 1, n_theta - 1))
             holes.append((i_lo, i_hi, j_lo, j_hi))
     faces = []
     for j in range(n_z):
@@ -188,8 +198,10 @@ def _sleeve(verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: floa
     """Rings of a sleeve leaving the armhole ``loop``; returns new vertices and faces."""
     ring0 = verts[loop]
     c0 = ring0.mean(axis=0)
-    s = np.array([0.0, side * np.cos(st.sleeve_droop), -np.sin(st.sleeve_droop)])
-    e1 = np.array([1.0, 0.0, 0.0])
+    cd, sd = np.cos(st.sleeve_droop), np.sin(st.sleeve_droop)
+    s = np.array([-np.sin(st.sleeve_sweep) * cd, side * np.cos(st.sleeve_sweep) * cd, -sd])
+    e1 = np.cross(s, [0.0, 0.0, 1.0])
+    e1 /= np.linalg.norm(e1)
     e2 = np.cross(s, e1)
     rel = ring0 - c0
     phi = np.arctan2(rel @ e2, rel @ e1)

@@ -221,14 +221,6 @@ def test_unknown_names(human):
 
 
 # -- collision-free standard poses (Eq. 1) ------------------------------------------------
-_ARMS_TOO_CLOSE = pytest.mark.xfail(
-    reason="humans/body.py RELAXED_ARMS: the fixed 0.3 rad arm abduction of standing() and "
-    "sitting() leaves the upper-arm spheres inside the torso spheres (0.6-10 mm) for many "
-    "body shapes other than 1.75 m / 70 kg, e.g. the shipped scenario's 1.70 m assistant",
-    strict=True,
-)
-
-
 @pytest.mark.parametrize(
     ("height", "mass"),
     [
@@ -237,9 +229,9 @@ _ARMS_TOO_CLOSE = pytest.mark.xfail(
         (1.95, 70.0),
         (1.75, 55.0),
         (1.55, 50.0),
-        pytest.param(1.70, 70.0, marks=_ARMS_TOO_CLOSE),
-        pytest.param(1.60, 70.0, marks=_ARMS_TOO_CLOSE),
-        pytest.param(1.75, 90.0, marks=_ARMS_TOO_CLOSE),
+        (1.70, 70.0),
+        (1.60, 70.0),
+        (1.75, 90.0),
     ],
 )
 def test_standing_and_sitting_are_free_of_sphere_overlaps(height, mass):

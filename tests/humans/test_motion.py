@@ -111,11 +111,6 @@ def test_clamped_to_the_joint_limits(human):
     assert m2.at(0.5)[i] == 0.0
 
 
-@pytest.mark.xfail(
-    reason="humans/motion.py ReferenceMotion.at: with a single keyframe it returns "
-    "self.poses[0] unclamped, unlike the spline branch",
-    strict=True,
-)
 def test_single_keyframe_beyond_limits_is_clamped(human):
     tree = human.tree
     m = ReferenceMotion(tree, human.standing(), [Keyframe(0.0, {"l_elbow": -0.5})])

@@ -272,11 +272,6 @@ def test_obj_unparsable_face_names_line(tmp_path):
         load_garment(path)
 
 
-@pytest.mark.xfail(
-    reason="sim/garment.py read_obj: a 'v' line with fewer than 3 coordinates gives a ragged "
-    "list and numpy raises a bare ValueError instead of a MeshError naming file:line",
-    strict=True,
-)
 def test_obj_vertex_with_two_coordinates_names_line(tmp_path):
     path = tmp_path / "short.obj"
     path.write_text("v 0 0 0\nv 1 0\nv 0 1 0\nf 1 2 3\n")
