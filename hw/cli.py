@@ -165,6 +165,9 @@ def run_dry_run(args: argparse.Namespace) -> int:
                     driver.close()
     except (SafetyViolation, PlayRefused) as exc:
         return _refuse(str(exc))
+    except (RuntimeError, TimeoutError) as exc:
+        # e.g. the UR ports 29999/30003/30004 are taken by another emulator or test run
+        return _refuse(f"the emulator or driver could not start: {exc}")
     return _finish(report, args, "dry-run")
 
 
