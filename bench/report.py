@@ -109,6 +109,8 @@ def duration(seconds: float | None) -> str:
     """``30h23m``, ``14m``, ``42.0s``."""
     if seconds is None or (isinstance(seconds, float) and math.isnan(seconds)):
         return "-"
+    if seconds < 1:
+        return f"{seconds:.3f}s"
     if seconds < 60:
         return f"{seconds:.1f}s"
     h, rest = divmod(int(round(seconds)), 3600)
@@ -317,7 +319,10 @@ def markdown(doc: dict) -> str:
     L += [
         "Paper times are Clegg et al. 2015, Table 2 (their simulator and machine). Runs cut "
         "short by `max_sim_s` are compared per simulated second: *projected* is this run's "
-        "cloth time per simulated second times the paper's animation length.",
+        "cloth time per simulated second times the paper's animation length; "
+        "*extrapolated* also scales it to the paper's triangle count with the exponent fitted "
+        "to our runs below (our garments are 10x and more coarser, so raw ratios mislead). "
+        "Wall times depend on the machine and on what else ran at the same time.",
         "",
     ]
     rows = []
@@ -333,7 +338,8 @@ def markdown(doc: dict) -> str:
                 duration(p["simulation_s"]),
                 duration(p["control_s"]),
                 round(p["simulation_s"] / p["animation_s"], 1),
-                "-",
+                duration(p["simulation_s"]),
+                duration(p["simulation_s"]),
             ]
         )
         for r in mine:
@@ -347,8 +353,8 @@ def markdown(doc: dict) -> str:
                     duration(r["cloth_sim_s"]),
                     duration(r["control_s"]),
                     r["cloth_s_per_simulated_s"],
-                    f"{duration(r.get('projected_sim_s_for_paper_animation'))} "
-                    f"({r.get('speedup_vs_paper')}x faster)",
+                    duration(r.get("projected_sim_s_for_paper_animation")),
+                    duration(r.get("extrapolated_sim_s_at_paper_triangles")),
                 ]
             )
     L += _md_table(
@@ -361,7 +367,8 @@ def markdown(doc: dict) -> str:
             "simulation",
             "control",
             "sim s per animated s",
-            "projected for paper's animation",
+            "projected, paper's animation",
+            "extrapolated, paper's triangles",
         ],
         rows,
     )
@@ -386,6 +393,18 @@ def markdown(doc: dict) -> str:
         "",
     ]
     return "\n".join(L)
+
+
+def extrapolate(runs: list[dict], exponent: float | None) -> None:
+    """Per run: its cloth time per simulated second scaled to the paper's triangle count
+    with the fitted exponent (resolutions differ by 10x and more, so raw ratios mislead)."""
+    for r in runs:
+        ex, rate = r.get("paper_example"), r.get("cloth_s_per_simulated_s")
+        if ex is None or not rate or exponent is None or not r.get("triangles"):
+            continue
+        p = PAPER[ex]
+        scaled = rate * (p["triangles"] / r["triangles"]) ** exponent
+        r["extrapolated_sim_s_at_paper_triangles"] = round(scaled * p["animation_s"], 1)
 
 
 def main(argv=None) -> int:
@@ -416,6 +435,7 @@ def main(argv=None) -> int:
         "paper_table2": PAPER_TABLE2,
         "growth": growth(cloth_rows, runs),
     }
+    extrapolate(runs, doc["growth"]["sim_s_per_animation_s"]["ours"]["exponent"])
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plot(doc["growth"], out / "cost_vs_triangles.png")
