@@ -118,8 +118,20 @@ def build_models(sc: Scenario) -> Models:
         raise _err(sc, "[assistant.motion]", "there is no assistant (kind = 'none')")
 
     garment = _garment(sc, human)
+    if sc.human.start_reach:
+        q0 = _reach_start(sc, "human", sc.human.start_reach, human, q0, np.eye(4), garment)
+        human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)
+    for name in sc.garment.pinned:
+        if name not in garment.features:
+            raise _err(
+                sc,
+                "[garment].pinned",
+                f"garment {garment.name!r} has no feature {name!r}; expected one of: {', '.join(sorted(garment.features))}",
+            )
     if a.start_reach:
-        assistant_q0 = _reach_start(sc, assistant, assistant_q0, assistant_base, garment)
+        assistant_q0 = _reach_start(
+            sc, "assistant", a.start_reach, assistant, assistant_q0, assistant_base, garment
+        )
         if assistant_motion is not None:
             assistant_motion = _motion(
                 sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion, assistant
@@ -143,15 +155,15 @@ def build_models(sc: Scenario) -> Models:
     return models
 
 
-def _reach_start(sc: Scenario, model, q0, base, garment: Garment) -> np.ndarray:
-    """The assistant's start pose: each named effector just outside its feature (IK)."""
+def _reach_start(sc: Scenario, who: str, reach, model, q0, base, garment: Garment) -> np.ndarray:
+    """A start pose with each named effector just outside its feature (IK)."""
     from planners.ik import CollisionFreeIK, PositionTarget
 
     effs = effectors_for(model)
     targets = []
     active: list[str] = []
-    for eff_name, feature in sc.assistant.start_reach:
-        key = f"[assistant].start_reach.{eff_name}"
+    for eff_name, feature in reach:
+        key = f"[{who}].start_reach.{eff_name}"
         if eff_name not in effs:
             raise _err(sc, key, f"expected one of: {', '.join(effs)}")
         if feature not in garment.features:
@@ -187,8 +199,8 @@ def _reach_start(sc: Scenario, model, q0, base, garment: Garment) -> np.ndarray:
     if not res.success and res.position_error > 0.02:
         raise _err(
             sc,
-            "[assistant].start_reach",
-            f"the assistant cannot reach the garment from its position ({res.message}; {100 * res.position_error:.0f} cm short)",
+            f"[{who}].start_reach",
+            f"the {who} cannot reach the garment from its position ({res.message}; {100 * res.position_error:.0f} cm short)",
         )
     return res.q
 
@@ -203,7 +215,7 @@ def _garment(sc: Scenario, human: Human) -> Garment:
     else:
         garment = make_garment(g.kind, GarmentSizing.for_human(human), g.triangles)
     yaw = np.radians(sc.human.yaw_deg + g.yaw_deg)
-    R = rot_axis(Z, yaw)
+    R = rot_axis(Z, yaw) @ rot_axis(np.array([0.0, 1.0, 0.0]), np.radians(g.pitch_deg))
     x, y = sc.human.position
     offset = rot_axis(Z, np.radians(sc.human.yaw_deg)) @ np.array(g.offset)
     return garment.transformed(R, np.array([x, y, 0.0]) + offset)
@@ -240,13 +252,15 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                 raise _err(
                     sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}"
                 )
-        feat = act.get("feature")
-        if feat is not None and feat not in m.garment.features:
-            raise _err(
-                sc,
-                f"{where}.feature",
-                f"garment {m.garment.name!r} has no feature {feat!r}; expected one of: {', '.join(sorted(m.garment.features))}",
-            )
+        for key in ("feature", "toward"):
+            name = act.get(key)
+            if name is not None and name not in m.garment.features:
+                raise _err(
+                    sc,
+                    f"{where}.{key}",
+                    f"garment {m.garment.name!r} has no feature {name!r}; "
+                    f"expected one of: {', '.join(sorted(m.garment.features))}",
+                )
         side = act.get("side")
         if side is not None and side not in m.garment.regions:
             raise _err(
@@ -282,7 +296,9 @@ def capsule_specs(tree):
 def build_context(sc: Scenario, models: Models, world, control_dt: float) -> DressingContext:
     """Load the bodies and the cloth into ``world`` and return the actions' context."""
     h = models.human
-    body = world.add_kinematic("human", h.urdf("human"), capsule_specs(h.tree), joint_order=h.tree.joint_names)
+    body = world.add_kinematic(
+        "human", h.urdf("human"), capsule_specs(h.tree), joint_order=h.tree.joint_names
+    )
     body.set_state(models.human_q0)
     actors = {
         "human": Actor(
@@ -340,7 +356,9 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         cx, cy = x + 0.12 * np.cos(yaw), y + 0.12 * np.sin(yaw)
         world.add_box("stool", (0.16, 0.16, top / 2), (cx, cy, top / 2))
     world.add_floor()
-    world.add_cloth(models.garment, models.material)
+    cloth = world.add_cloth(models.garment, models.material)
+    for name in sc.garment.pinned:
+        cloth.grip(models.garment.feature(name).vertices, None)
     return DressingContext(
         world, models.garment, actors, control_dt, np.random.default_rng(sc.seed)
     )

@@ -49,6 +49,16 @@ def _parser() -> argparse.ArgumentParser:
     chk.add_argument("scenario")
     chk.set_defaults(func=cmd_check)
 
+    ren = sub.add_parser("render", help="re-render a finished run at chosen times (a PNG sheet)")
+    ren.add_argument("folder", help="a run folder")
+    ren.add_argument("--times", type=float, nargs="+", required=True, help="simulated times (s)")
+    ren.add_argument(
+        "--yaw", type=float, nargs="+", default=[140.0, 60.0], help="camera yaws (deg)"
+    )
+    ren.add_argument("--pitch", type=float, default=-20.0, help="camera pitch (deg)")
+    ren.add_argument("--out", default=None, help="PNG path (default RUN_FOLDER/sheet.png)")
+    ren.set_defaults(func=cmd_render)
+
     ls = sub.add_parser("list", help="shipped scenarios and garment kinds")
     ls.set_defaults(func=cmd_list)
 
@@ -64,6 +74,12 @@ def _parser() -> argparse.ArgumentParser:
     from hw.cli import add_hw_commands
 
     add_hw_commands(sub)
+
+    from assistdress.regress import add_regress_commands
+    from assistdress.sweep import add_sweep_commands
+
+    add_regress_commands(sub)
+    add_sweep_commands(sub)
     return p
 
 
@@ -110,6 +126,15 @@ def cmd_run(args) -> int:
     if res.metrics["status"] not in ("ok", "stopped"):
         print(f"assistdress: run {res.metrics['status']}: {res.metrics['reason']}", file=sys.stderr)
         return 1
+    return 0
+
+
+def cmd_render(args) -> int:
+    from assistdress.replay import render_run
+
+    out = Path(args.out) if args.out else Path(args.folder) / "sheet.png"
+    render_run(Path(args.folder), args.times, [(y, args.pitch) for y in args.yaw], out, (400, 300))
+    print(out)
     return 0
 
 

@@ -66,7 +66,7 @@ def enclosed(
     cloth: np.ndarray,
     slab: float = 0.03,
     max_radius: float = 0.2,
-    bins: int = 12,
+    bins: int = 8,
     min_coverage: float = 0.75,
 ) -> bool:
     """Whether ``cloth`` points surround ``point`` in the slice across ``axis``."""
@@ -91,11 +91,15 @@ def enclosed(
 
 
 def dressed_fraction(
-    limb_points: np.ndarray, tube_vertices: np.ndarray, samples: int = 24
+    limb_points: np.ndarray, tube_vertices: np.ndarray, samples: int = 24, slab: float = 0.03
 ) -> float:
-    """Share of the limb polyline (distal to proximal) enclosed by the tube's cloth."""
+    """Share of the limb polyline (distal to proximal) enclosed by the tube's cloth.
+
+    ``slab`` is the half-thickness of each slice; use about the mesh's edge length so
+    that a coarse tube still has a ring of vertices in every slice.
+    """
     pts, tangents = polyline_samples(limb_points, samples)
-    inside = [enclosed(p, t, tube_vertices) for p, t in zip(pts, tangents, strict=True)]
+    inside = [enclosed(p, t, tube_vertices, slab=slab) for p, t in zip(pts, tangents, strict=True)]
     return float(np.mean(inside))
 
 
@@ -132,13 +136,16 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     ht = np.array(traj["human"]["times"])
     frame_q = hq[np.clip(np.searchsorted(ht, times - 1e-9), 0, len(hq) - 1)]
     out: dict = {"limbs": {}, "history": {"times": np.round(times, 4).tolist()}}
+    edges = garment.edges()
+    edge_len = np.linalg.norm(garment.vertices[edges[:, 0]] - garment.vertices[edges[:, 1]], axis=1)
+    slab = max(0.03, 0.75 * float(np.median(edge_len)))
     dressed_limbs = []
     for limb, (region, opening, end, chain) in LIMBS.items():
         if region not in garment.regions or end not in garment.features:
             continue
         tube = garment.regions[region]
         hist = [
-            dressed_fraction(_joint_points(human, q, chain), f[tube])
+            dressed_fraction(_joint_points(human, q, chain), f[tube], slab=slab)
             for q, f in zip(frame_q, frames, strict=True)
         ]
         final = frames[-1]
@@ -159,7 +166,6 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         }
         out["history"][limb] = np.round(hist, 3).tolist()
         dressed_limbs.append(ok)
-    edges = garment.edges()
     strain = np.array([edge_strain(garment.vertices, f, edges).max() for f in frames])
     out["max_edge_strain"] = round(float(strain.max()), 4)
     out["history"]["max_edge_strain"] = np.round(strain, 4).tolist()

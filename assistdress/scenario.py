@@ -48,6 +48,8 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "actor": (str, False, "human"),
         "effector": (str, True, None),
         "anchor": (str, True, None),
+        "toward": (str, False, None),
+        "reach_m": ((int, float), False, 0.2),
         "duration_s": ((int, float), False, 1.5),
     },
 }
@@ -148,6 +150,7 @@ class HumanSpec:
     position: tuple[float, float] = (0.0, 0.0)
     yaw_deg: float = 0.0
     seat_height_m: float = 0.45
+    start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
 
 
 @dataclass(frozen=True)
@@ -158,6 +161,8 @@ class GarmentSpec:
     material: str | None = None
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_deg: float = 0.0
+    pitch_deg: float = 0.0
+    pinned: tuple[str, ...] = ()  # features held fixed in the world from the start
 
 
 @dataclass(frozen=True)
@@ -322,6 +327,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         position=h.vector("position", 2, [0.0, 0.0]),
         yaw_deg=h.number("yaw_deg", 0.0, -360, 360),
         seat_height_m=h.number("seat_height_m", 0.45, 0.2, 1.0),
+        start_reach=_reach(h),
     )
     h.done()
 
@@ -333,8 +339,12 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         raise ScenarioError(
             f"{file}: [garment]: give exactly one of 'kind' (robe, jacket, vest, shorts) or 'file' (an OBJ)"
         )
-    if kind is not None and kind not in ("robe", "jacket", "vest", "shorts"):
-        raise g.err("kind", "one of 'robe', 'jacket', 'vest', 'shorts'", kind)
+    kinds = ("robe", "jacket", "vest", "shorts", "sleeve")
+    if kind is not None and kind not in kinds:
+        raise g.err("kind", "one of " + ", ".join(repr(k) for k in kinds), kind)
+    pinned = g.get("pinned", list, [], expected="a list of feature names")
+    if not all(isinstance(x, str) for x in pinned):
+        raise g.err("pinned", "a list of feature names", pinned)
     tri = g.get("triangles", int, 2000, expected="an integer within 50..200000")
     if not 50 <= tri <= 200_000:
         raise g.err("triangles", "an integer within 50..200000", tri)
@@ -345,6 +355,8 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         material=g.get("material", str, None),
         offset=g.vector("offset", 3, [0.0, 0.0, 0.0]),
         yaw_deg=g.number("yaw_deg", 0.0, -360, 360),
+        pitch_deg=g.number("pitch_deg", 0.0, -90, 90),
+        pinned=tuple(pinned),
     )
     g.done()
 

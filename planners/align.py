@@ -43,6 +43,29 @@ def geodesic_field(ctx, feature: str, side: str | None, layer: str = "inner"):
     return ctx.fields[key]
 
 
+def goal_direction(images, tie_m: float) -> tuple[np.ndarray | None, float]:
+    """Direction of the intermediate goal from a rendered cube map.
+
+    The paper takes the brightest pixel (smallest geodesic distance). Close to an opening
+    every pixel on its rim is (nearly) at distance zero, and picking one of them sends the
+    hand into the rim; averaging the directions of all pixels within ``tie_m`` of the
+    smallest distance points through the middle of the opening instead, and reduces to
+    the paper's choice when one spot is clearly best.
+    """
+    vals = images.values.reshape(-1)
+    finite = np.isfinite(vals)
+    if not finite.any():
+        return None, float("nan")
+    best = float(vals[finite].min())
+    near = finite & (vals <= best + tie_m)
+    dirs = images.directions.reshape(-1, 3)[near]
+    mean = dirs.mean(axis=0)
+    norm = float(np.linalg.norm(mean))
+    if norm < 0.2:  # the rim surrounds the eye: go the nearest-pixel way
+        return images.feedback().direction, best
+    return mean / norm, best
+
+
 class Align(Action):
     """``Align(effector, feature)``."""
 
@@ -55,6 +78,7 @@ class Align(Action):
         self.feature = ctx.garment.feature(self.param("feature"))
         self.feedback_on = bool(self.param("feedback", True))
         self.alpha = float(self.param("step_size_m"))
+        self.tie_m = 0.02
         self.deadline = ctx.time + float(self.param("time_limit_s"))
         t = time.perf_counter()
         self.field = geodesic_field(ctx, self.param("feature"), self.param("side"))
@@ -83,10 +107,11 @@ class Align(Action):
         straight /= max(np.linalg.norm(straight), 1e-9)
         if not self.feedback_on:
             return straight, float("nan")
-        fb = self.cube.feedback(p, cloth, ctx.garment.faces, self.field.inner, self.field.outer)
-        if fb.direction is None or not np.isfinite(fb.distance):
+        images = self.cube.render(p, cloth, ctx.garment.faces, self.field.inner, self.field.outer)
+        d, dist = goal_direction(images, self.tie_m)
+        if d is None:
             return straight, float("nan")
-        return fb.direction, float(fb.distance)
+        return d, dist
 
     def update(self, ctx) -> bool:
         from planners.ik import PositionTarget, orientation_goal

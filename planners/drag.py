@@ -1,16 +1,19 @@
 """Drag: one end effector drags the cloth along a list of body parts (paper 5.2).
 
-Path nodes are the parent joints of the named segments, offset just off the limb's
-surface (by the limb's radius plus ``offset_m``, away from the torso), so that the
-begin and end states of each RRT leg are collision-free. Each node gives one IK
-keyframe of the dragging arm; RRT with shortcutting and smoothing joins them.
+Path nodes are the parent joints of the named segments of the person being dressed,
+offset just off the limb's surface (by the limb's radius plus ``offset_m``, away from
+the torso), so that the begin and end states of each RRT leg are collision-free. Each
+node gives one IK keyframe of the dragging arm; RRT with shortcutting and smoothing
+joins them. The dragging actor may be the person (the paper's jacket: the right hand
+drags the collar up the left arm) or the assistant (a helper or robot pulling the
+sleeve up the person's arm, the robotics form of assisted dressing).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from planners.limbs import limb_joints, plan_through
+from planners.limbs import limb_joints, plan_through, spine_joints
 from planners.traversal import FollowPath, solve_keyframe
 
 
@@ -44,8 +47,10 @@ class Drag(FollowPath):
     def plan(self, ctx):
         a = ctx.actor(self.param("actor"))
         eff = a.effector(self.param("effector"))
-        nodes = path_nodes(a, self.param("along"), float(self.param("offset_m")))
+        nodes = path_nodes(ctx.actor("human"), self.param("along"), float(self.param("offset_m")))
         active = limb_joints(a.tree, eff.name)
+        if a.name != "human" and eff.name.endswith("hand"):
+            active += spine_joints(a.tree)  # a helper leans in
         from planners.ik import PositionTarget
 
         keys = []

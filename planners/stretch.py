@@ -2,8 +2,11 @@
 
 The end pose comes from the collision-free IK (Eq. 1) with an anchor node held in place
 (Eq. 5: e.g. the other shoulder) and the stretch objective (Eq. 6) pulling the limb's
-segments along the direction from the anchor to the end effector, plus a soft target
-that moves the effector further along that direction. The spine joints are free, so the
+segments along the stretch direction, plus a soft target that moves the effector
+``reach_m`` further along it. The direction is the paper's, from the anchor to the end
+effector; with ``toward = FEATURE`` it is from the effector to that feature instead (the
+tube's far opening, e.g. a cuff), for tubes that hang away from the anchor-effector line,
+as a robe held from behind does. The spine joints are free, so the
 anchor is what keeps the torso from leaning with the arm. RRT joins the current pose to
 that keyframe.
 """
@@ -38,19 +41,32 @@ class Stretch(FollowPath):
         anchor_local = np.zeros(3)
         anchor_pos = T[anchor_link, :3, 3]
         p = T[eff.link, :3, :3] @ eff.center + T[eff.link, :3, 3]
-        d = p - anchor_pos
+        toward = self.param("toward")
+        if toward:
+            d = ctx.cloth.positions()[ctx.garment.feature(toward).vertices].mean(axis=0) - p
+        else:
+            d = p - anchor_pos
         d /= max(np.linalg.norm(d), 1e-9)
         segments = [human.segment_axis(b) for b in LIMB_SEGMENTS[eff.name]]
         active = limb_joints(a.tree, eff.name) + spine_joints(a.tree)
-        key = solve_keyframe(
-            a,
-            active,
-            [PositionTarget(eff.link, eff.center, p + 0.2 * d, weight=50.0)],
-            directions=stretch_goals(segments, d, weight=1.0),
-            anchors=[Anchor(anchor_link, anchor_local)],
-            exact=False,
-        )
-        path, methods = plan_through(a, [key], active, ctx.rng, float(self.param("duration_s")))
+        # Intermediate keyframes keep the hand close to a straight line along d, so that it
+        # slides into the tube instead of sweeping an arc into its wall.
+        reach = float(self.param("reach_m"))
+        keys = []
+        saved = a.q.copy()
+        for frac in (0.25, 0.5, 0.75, 1.0):
+            key = solve_keyframe(
+                a,
+                active,
+                [PositionTarget(eff.link, eff.center, p + frac * reach * d, weight=200.0)],
+                directions=stretch_goals(segments, d, weight=frac),
+                anchors=[Anchor(anchor_link, anchor_local)],
+                exact=False,
+            )
+            keys.append(key)
+            a.q = key  # warm start, and the anchor holds relative to the previous keyframe
+        a.q = saved
+        path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
         self.record.details = {"stretch_direction": np.round(d, 3).tolist(), "legs": methods}
         return a, path
 

@@ -96,8 +96,8 @@ ROBE = TorsoStyle(
     sleeves=True,
     armhole_depth=0.22,
     cuff_ease=0.04,
-    sleeve_droop=0.5,
-    sleeve_sweep=0.35,
+    sleeve_droop=0.9,
+    sleeve_sweep=0.4,
     material="terry",
 )
 JACKET = TorsoStyle(
@@ -308,6 +308,10 @@ def torso_garment(
     for hole, side, label in zip(holes, (1.0, -1.0), ("left", "right"), strict=False):
         loop = _hole_loop(hole, idx)
         features[f"{label}_armhole"] = Feature(f"{label}_armhole", "loop", loop)
+        il, ih, jl, jh = hole
+        # The cloth just above the armhole: where a helper holds a garment open.
+        above = [idx(i, j) for j in (jh, min(jh + 1, n_z)) for i in range(il, ih + 1)]
+        features[f"{label}_shoulder"] = Feature(f"{label}_shoulder", "patch", np.array(above))
         if style.sleeves:
             new, sf, cuff, sleeve_ids = _sleeve(verts, loop, side, sz, style, h)
             verts = np.concatenate([verts, new])
@@ -453,7 +457,52 @@ def shorts(sizing: GarmentSizing | None = None, target_triangles: int = 2000) ->
     return g
 
 
-GARMENT_KINDS = ("robe", "jacket", "vest", "shorts")
+def sleeve(
+    radius: float = 0.08, length: float = 0.5, target_triangles: int = 500, material: str = "cotton"
+) -> Garment:
+    """A single open tube along +x from the origin (a sleeve on its own, for tests).
+
+    It is named like a left sleeve, so the dressing metrics apply: ``left_armhole`` is the
+    ring at x = 0 (where the hand goes in), ``left_cuff`` the ring at x = length, region
+    ``left_sleeve`` the whole tube; grip patches ``grip_far_top`` / ``grip_near_top`` are
+    the top of each end ring and the ring next to it.
+    """
+    h = _spacing(2 * np.pi * radius * length, target_triangles)
+    n = max(8, int(round(2 * np.pi * radius / h)))
+    n_rings = max(2, int(round(length / h)))
+    phi = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    rings = []
+    for k in range(n_rings + 1):
+        x = length * k / n_rings
+        rings.append(np.stack([np.full(n, x), radius * np.cos(phi), radius * np.sin(phi)], axis=1))
+    verts = np.concatenate(rings)
+    ring = lambda k: k * n + np.arange(n)  # noqa: E731
+    faces = []
+    for k in range(n_rings):
+        A, B = ring(k), ring(k + 1)
+        for i in range(n):
+            i2 = (i + 1) % n
+            faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
+    faces = orient_faces(np.array(faces))
+    faces = _outward(verts, faces, 0, verts[faces[0]].mean(axis=0) * np.array([0, 1, 1]))
+    top = np.abs(phi - np.pi / 2) < np.pi / 4
+    features = {
+        "left_armhole": Feature("left_armhole", "loop", ring(0)),
+        "left_cuff": Feature("left_cuff", "loop", ring(n_rings)),
+        "grip_far_top": Feature(
+            "grip_far_top", "patch", np.concatenate([ring(n_rings)[top], ring(n_rings - 1)[top]])
+        ),
+        "grip_near_top": Feature(
+            "grip_near_top", "patch", np.concatenate([ring(0)[top], ring(1)[top]])
+        ),
+    }
+    regions = {"left_sleeve": np.ones(len(verts), dtype=bool)}
+    g = Garment("sleeve", verts, faces, features, regions, material)
+    validate_mesh(g.vertices, g.faces, source="generated sleeve")
+    return g
+
+
+GARMENT_KINDS = ("robe", "jacket", "vest", "shorts", "sleeve")
 
 
 def make_garment(
@@ -470,6 +519,8 @@ def make_garment(
     styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
     if kind == "shorts":
         g = shorts(sizing, target_triangles)
+    elif kind == "sleeve":
+        g = sleeve(target_triangles=target_triangles)
     elif kind in styles:
         g = torso_garment(styles[kind], sizing, target_triangles)
     else:

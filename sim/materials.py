@@ -49,7 +49,7 @@ class Material:
 
 
 MATERIALS = {
-    "cotton": Material("cotton", 0.15, 60.0, 0.1, 0.1, 0.5),
+    "cotton": Material("cotton", 0.15, 60.0, 0.1, 0.5, 0.2),
     "denim": Material("denim", 0.35, 120.0, 0.1, 0.2, 0.6),
     "terry": Material("terry", 0.30, 100.0, 0.1, 0.1, 0.6),
 }

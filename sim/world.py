@@ -52,8 +52,14 @@ class KinematicBody:
     the order of a URDF whose limbs are interleaved, so every access goes through a map.
     """
 
-    def __init__(self, world: World, uid: int, name: str, capsules: list[CapsuleSpec],
-                 joint_order: tuple[str, ...] | None = None) -> None:
+    def __init__(
+        self,
+        world: World,
+        uid: int,
+        name: str,
+        capsules: list[CapsuleSpec],
+        joint_order: tuple[str, ...] | None = None,
+    ) -> None:
         self._world = world
         self.uid = uid
         self.name = name
@@ -91,7 +97,11 @@ class KinematicBody:
             lin, ang = pb.getBaseVelocity(self.uid, physicsClientId=c)
             return pos, orn, lin, ang
         s = pb.getLinkState(
-            self.uid, int(self._pb[link]), computeLinkVelocity=1, computeForwardKinematics=1, physicsClientId=c
+            self.uid,
+            int(self._pb[link]),
+            computeLinkVelocity=1,
+            computeForwardKinematics=1,
+            physicsClientId=c,
         )
         return s[4], s[5], s[6], s[7]
 
