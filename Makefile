@@ -11,7 +11,7 @@ $(STAMP): pyproject.toml scripts/setup-system.sh
 	bash scripts/setup-system.sh
 	$(PY) -m venv $(VENV)
 	$(BIN)/pip install --upgrade pip
-	$(BIN)/pip install -e '.[dev]'
+	$(BIN)/pip install -e '.[dev,ray]'
 	touch $(STAMP)
 
 setup: $(STAMP)
@@ -20,6 +20,7 @@ run: $(STAMP)
 	$(BIN)/assistdress run
 
 test: $(STAMP)
+	$(BIN)/assistdress regress fast
 	$(BIN)/python -m pytest
 
 lint: $(STAMP)
@@ -27,6 +28,8 @@ lint: $(STAMP)
 
 bench: $(STAMP)
 	$(BIN)/python bench/cloth_step.py
+	$(BIN)/python bench/control_step.py
+	$(BIN)/python bench/report.py
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info

@@ -71,11 +71,11 @@ class Track(Action):
         )
         if ok:
             return None
-        try:
-            from planners.rrt import plan_transition
-        except ImportError:
-            return None
-        return plan_transition(actor.tree, actor.pairs, actor.q, ref, ctx.rng, blend)
+        from planners.limbs import plan_through
+
+        moving = [n for n, d in zip(actor.tree.joint_names, ref - actor.q, strict=True) if abs(d) > 1e-3]
+        path, _ = plan_through(actor, [ref], moving, ctx.rng, blend)
+        return path
 
     def update(self, ctx) -> bool:
         tau = ctx.time + ctx.control_dt - self.t0
@@ -83,7 +83,7 @@ class Track(Action):
             clock0, offset, blend, path = self.plans[a.name]
             ref = a.motion.at(clock0 + tau)
             if path is not None and tau < path.duration:
-                a.command(path.at(tau) + (ref - a.motion.at(clock0)))
+                a.command(path.at(tau) + (ref - a.motion.at(clock0)))  # RRT path, riding the reference
             elif path is not None:
                 a.command(ref)
             else:

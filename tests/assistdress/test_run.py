@@ -4,6 +4,7 @@ same-seed determinism check, and the command line."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 import json
 
 import numpy as np
@@ -28,8 +29,11 @@ WALL_KEYS = {
 }
 
 
+SLICE = Path(__file__).parent / "scenarios" / "robe-slice.toml"
+
+
 def coarse_scenario():
-    sc = load_scenario("robe-assisted")
+    sc = load_scenario(SLICE)
     return dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=TRIANGLES))
 
 
@@ -63,7 +67,7 @@ def test_run_folder_contents(runs):
     m = json.loads((f / "metrics.json").read_text())
     assert m == res.metrics
     assert m["status"] == "stopped" and "max_sim_s" in m["reason"]
-    assert m["scenario"] == "robe-assisted" and m["seed"] == 1
+    assert m["scenario"] == "robe-slice" and m["seed"] == 1
     assert abs(m["triangles"] - TRIANGLES) < 0.2 * TRIANGLES
     assert m["steps"] > 0 and m["simulated_s"] == pytest.approx(MAX_SIM_S, abs=0.05)
     assert m["steps"] * m["time_step_s"] == pytest.approx(m["simulated_s"], abs=1e-3)
@@ -178,12 +182,10 @@ def test_cli_garment_unknown_kind(tmp_path, capsys):
 
 
 def test_cli_check(tmp_path, capsys):
-    assert main(["check", "robe-assisted"]) == 0
+    assert main(["check", str(SLICE)]) == 0
     assert "ok: 7 actions" in capsys.readouterr().out
     bad = tmp_path / "broken.toml"
-    bad.write_text(
-        load_scenario("robe-assisted").path.read_text().replace("height_m = 1.75", "height_m = 7")
-    )
+    bad.write_text(SLICE.read_text().replace("height_m = 1.75", "height_m = 7"))
     assert main(["check", str(bad)]) == 2
     captured = capsys.readouterr()
     assert captured.out == ""

@@ -4,6 +4,7 @@ of mistake raises a ScenarioError naming the file, the key and what was expected
 from __future__ import annotations
 
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -58,11 +59,25 @@ def replace(old: str, new: str, text: str = MINIMAL) -> str:
     return text.replace(old, new, 1)
 
 
-# -- the shipped scenario -----------------------------------------------------------------
-def test_shipped_scenario_parses():
+# -- the shipped scenarios, and a fixed one for detailed checks ---------------------------
+SLICE = Path(__file__).parent / "scenarios" / "robe-slice.toml"
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_every_shipped_scenario_parses_and_resolves(name):
+    sc = load_scenario(name)
+    m = build_models(sc)
+    assert sc.actions and m.garment.n_triangles > 0
+    for a in sc.actions:
+        for key in ("feature", "toward"):
+            if a.get(key):
+                assert a.get(key) in m.garment.features
+
+
+def test_slice_scenario_parses():
     assert "robe-assisted" in shipped_scenarios()
-    sc = load_scenario("robe-assisted")
-    assert sc.name == "robe-assisted" and sc.seed == 1
+    sc = load_scenario(SLICE)
+    assert sc.name == "robe-slice" and sc.seed == 1
     assert sc.garment.kind == "robe" and sc.garment.offset == (-0.42, 0.0, 0.0)
     assert sc.assistant.kind == "human" and sc.assistant.height_m == 1.70
     assert dict(sc.assistant.start_reach) == {"l_hand": "grip_left", "r_hand": "grip_right"}
@@ -81,8 +96,8 @@ def test_shipped_scenario_parses():
     assert sc.sim.time_step_s is None and sc.sim.control_rate_hz == 60.0
 
 
-def test_shipped_scenario_resolves():
-    sc = load_scenario("robe-assisted")
+def test_slice_scenario_resolves():
+    sc = load_scenario(SLICE)
     m = build_models(sc)
     assert {"grip_left", "grip_right"} <= set(m.garment.features)
     assert m.material.name == "terry"

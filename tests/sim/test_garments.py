@@ -53,7 +53,8 @@ FEATURE_REGION = {
     "waistband": "hips",
 }
 
-CASES = [(kind, tri) for kind in GARMENT_KINDS for tri in (500, 2000)]
+# The paper's garments; "sleeve" (a lone tube for controller tests) is checked on its own.
+CASES = [(kind, tri) for kind in GARMENT_KINDS if kind != "sleeve" for tri in (500, 2000)]
 
 
 @pytest.fixture(scope="module")
@@ -228,3 +229,14 @@ def test_material_override_and_determinism(sizing):
 def test_finer_target_gives_finer_mesh(sizing):
     counts = [make_garment("robe", sizing, t).n_triangles for t in (300, 1000, 4000)]
     assert counts[0] < counts[1] < counts[2]
+
+
+def test_sleeve_is_a_tube_named_like_a_left_sleeve():
+    g = make_garment("sleeve", None, 400)
+    validate_mesh(g.vertices, g.faces, source="sleeve")
+    assert {"left_armhole", "left_cuff", "grip_far_top", "grip_near_top"} <= set(g.features)
+    assert g.regions["left_sleeve"].all()
+    armhole = g.vertices[g.features["left_armhole"].vertices]
+    cuff = g.vertices[g.features["left_cuff"].vertices]
+    assert np.allclose(armhole[:, 0], 0.0) and np.allclose(cuff[:, 0], 0.5)
+    assert abs(g.n_triangles - 400) / 400 < 0.25

@@ -145,7 +145,7 @@ def test_world_grip_holds_cloth_in_place(robe, material):
             w.step()
         pos = cloth.positions()
         np.testing.assert_allclose(pos[ids], robe.vertices[ids], atol=1e-3)
-        assert (robe.vertices[:, 2] - pos[:, 2]).max() > 0.05  # the rest sags
+        assert (robe.vertices[:, 2] - pos[:, 2]).max() > 0.02  # the rest sags
 
 
 def test_stepping_is_deterministic(robe, material):

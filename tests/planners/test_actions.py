@@ -1,0 +1,109 @@
+"""Primitive actions without a simulator: Track's collision-free blend, Align's goal
+direction, Drag's path nodes, Stretch's keyframes and the action registry."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from assistdress.scenario import ACTION_TYPES, ActionSpec
+from humans import Human, Keyframe, ReferenceMotion
+from planners.action import action_class
+from planners.align import goal_direction
+from planners.context import Actor, DressingContext, Effector
+from planners.drag import path_nodes
+from planners.track import Track
+
+
+def _actor(human: Human, q: np.ndarray, motion=None) -> Actor:
+    effectors = {}
+    for name in ("l_hand", "r_hand"):
+        e = human.end_effector(name)
+        effectors[name] = Effector(name, e.link, e.center, e.tip, e.parent_joint_link)
+    return Actor("human", human.tree, None, np.eye(4), q.copy(), motion, 0.0, effectors,
+                 human.collision_pairs, human)
+
+
+def _ctx(actor: Actor) -> DressingContext:
+    return DressingContext(None, None, {"human": actor}, 1.0 / 60.0, np.random.default_rng(0))
+
+
+def _spec(kind: str, **params) -> ActionSpec:
+    return ActionSpec(kind, tuple(params.items()), 0)
+
+
+@pytest.fixture(scope="module")
+def human():
+    return Human()
+
+
+def test_every_action_type_is_implemented():
+    for kind in ACTION_TYPES:
+        assert action_class(kind).__name__.lower() == kind
+
+
+def test_track_blends_a_drifted_pose_back_onto_the_reference_without_collisions(human):
+    q0 = human.standing()
+    motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, {"l_elbow": 1.2})])
+    drifted = human.pose({"l_shoulder_flexion": 0.8, "l_elbow": 0.4}, q0)
+    actor = _actor(human, drifted, motion)
+    ctx = _ctx(actor)
+    track = Track(_spec("track", duration_s=1.0, actors=None))
+    track.start(ctx)
+    poses, done = [], False
+    while not done:
+        done = track.update(ctx)
+        actor.q = actor.target
+        poses.append(actor.q.copy())
+        ctx.time += ctx.control_dt
+    np.testing.assert_allclose(poses[-1], motion.at(1.0), atol=1e-9)
+    assert actor.clock == pytest.approx(1.0)
+    steps = np.abs(np.diff(np.array(poses), axis=0)).max(axis=0)
+    assert np.all(steps <= human.tree.max_velocity * ctx.control_dt + 1e-9)  # speed limits
+    assert max(human.tree.penetration(q, human.collision_pairs) for q in poses) <= 1e-3
+    assert track.record.status == "done"
+
+
+def _images(directions: np.ndarray, values: np.ndarray):
+    """A stand-in for CubeMapImages with the two arrays goal_direction reads."""
+    best = int(np.argmin(values))
+    return SimpleNamespace(
+        values=values, directions=directions,
+        feedback=lambda: SimpleNamespace(direction=directions[best]),
+    )
+
+
+def test_goal_direction_points_through_a_ring_of_equal_distances():
+    # The rim of an opening seen from in front: all rim pixels at distance ~0 around +x.
+    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    rim = np.stack([np.full_like(t, 1.0), 0.4 * np.cos(t), 0.4 * np.sin(t)], axis=1)
+    rim /= np.linalg.norm(rim, axis=1, keepdims=True)
+    far = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, -1.0]])
+    dirs = np.concatenate([rim, far])
+    vals = np.concatenate([np.full(16, 0.001), [0.5, np.inf]])
+    d, dist = goal_direction(_images(dirs, vals), tie_m=0.02)
+    assert d @ np.array([1.0, 0.0, 0.0]) > 0.999  # through the middle, not at the rim
+    assert dist == pytest.approx(0.001)
+
+
+def test_goal_direction_reduces_to_the_best_pixel_when_one_spot_wins():
+    dirs = np.eye(3)
+    d, dist = goal_direction(_images(dirs, np.array([0.3, 0.05, 0.4])), tie_m=0.02)
+    np.testing.assert_allclose(d, [0.0, 1.0, 0.0])
+    assert dist == pytest.approx(0.05)
+    assert goal_direction(_images(dirs, np.full(3, np.inf)), tie_m=0.02)[0] is None
+
+
+def test_drag_path_nodes_lie_just_off_the_limb_surface(human):
+    q = human.pose({"l_shoulder_abduction": 1.2, "l_elbow": 0.3}, human.standing())
+    actor = _actor(human, q)
+    offset = 0.05
+    nodes = path_nodes(actor, ["l_hand", "l_forearm", "l_upperarm"], offset)
+    T = human.tree.fk(q)
+    joints = ["l_wrist_flexion", "l_elbow", "l_shoulder_flexion"]
+    bodies = ["l_hand", "l_forearm", "l_upperarm"]
+    for node, joint, body in zip(nodes, joints, bodies, strict=True):
+        radius = human.tree.links[human.tree.body_link(body)].capsules[0].radius
+        gap = np.linalg.norm(node - T[human.tree.index(joint), :3, 3])
+        assert gap == pytest.approx(radius + offset, abs=1e-9)
+        assert node[2] >= T[human.tree.index(joint), 2, 3]  # over the top, not underneath
