@@ -140,7 +140,6 @@ def cmd_render(args) -> int:
 
 def cmd_check(args) -> int:
     from assistdress.build import build_models
-
     from planners.action import action_class
 
     sc = _scenario(args)

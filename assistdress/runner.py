@@ -424,12 +424,14 @@ def _write_outputs(
 
 
 def _write_robot_trajectory(folder: Path, robot, data: dict) -> None:
-    """The assistant's joint trajectory in the hardware layer's file format."""
-    doc = {
-        "format": "assistdress.trajectory/1",
-        "robot": robot.name,
-        "joint_names": list(robot.joint_names),
-        "times": data["times"],
-        "positions": data["positions"],
-    }
-    atomic_write(folder / "assistant_trajectory.json", json.dumps(doc))
+    """The assistant's joint trajectory in the hardware layer's file format (validated)."""
+    from hw.trajectory import Trajectory
+
+    Trajectory.from_arrays(
+        robot.name,
+        robot.joint_names,
+        data["times"],
+        data["positions"],
+        model=robot,
+        source="assistant trajectory",
+    ).save(folder / "assistant_trajectory.json")

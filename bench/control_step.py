@@ -43,7 +43,9 @@ def measure(triangles: int, steps: int) -> dict:
         human = ctx.actors["human"]
         align_spec = next(a for a in sc.actions if a.type == "align")
         # Start where the reference motion has the hand before the first alignment.
-        track_time = sum(float(a.get("duration_s")) for a in sc.actions[: align_spec.index] if a.type == "track")
+        track_time = sum(
+            float(a.get("duration_s")) for a in sc.actions[: align_spec.index] if a.type == "track"
+        )
         human.q = human.motion.at(track_time)
         human.body.set_state(human.q)
         action = Align(ActionSpec("align", align_spec.params, 0))

@@ -73,7 +73,9 @@ class Track(Action):
             return None
         from planners.limbs import plan_through
 
-        moving = [n for n, d in zip(actor.tree.joint_names, ref - actor.q, strict=True) if abs(d) > 1e-3]
+        moving = [
+            n for n, d in zip(actor.tree.joint_names, ref - actor.q, strict=True) if abs(d) > 1e-3
+        ]
         path, _ = plan_through(actor, [ref], moving, ctx.rng, blend)
         return path
 
@@ -83,7 +85,9 @@ class Track(Action):
             clock0, offset, blend, path = self.plans[a.name]
             ref = a.motion.at(clock0 + tau)
             if path is not None and tau < path.duration:
-                a.command(path.at(tau) + (ref - a.motion.at(clock0)))  # RRT path, riding the reference
+                a.command(
+                    path.at(tau) + (ref - a.motion.at(clock0))
+                )  # RRT path, riding the reference
             elif path is not None:
                 a.command(ref)
             else:

@@ -4,8 +4,8 @@ same-seed determinism check, and the command line."""
 from __future__ import annotations
 
 import dataclasses
-from pathlib import Path
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest

@@ -20,8 +20,18 @@ def _actor(human: Human, q: np.ndarray, motion=None) -> Actor:
     for name in ("l_hand", "r_hand"):
         e = human.end_effector(name)
         effectors[name] = Effector(name, e.link, e.center, e.tip, e.parent_joint_link)
-    return Actor("human", human.tree, None, np.eye(4), q.copy(), motion, 0.0, effectors,
-                 human.collision_pairs, human)
+    return Actor(
+        "human",
+        human.tree,
+        None,
+        np.eye(4),
+        q.copy(),
+        motion,
+        0.0,
+        effectors,
+        human.collision_pairs,
+        human,
+    )
 
 
 def _ctx(actor: Actor) -> DressingContext:
@@ -68,7 +78,8 @@ def _images(directions: np.ndarray, values: np.ndarray):
     """A stand-in for CubeMapImages with the two arrays goal_direction reads."""
     best = int(np.argmin(values))
     return SimpleNamespace(
-        values=values, directions=directions,
+        values=values,
+        directions=directions,
         feedback=lambda: SimpleNamespace(direction=directions[best]),
     )
 

@@ -21,7 +21,9 @@ SCENARIO = Path(__file__).parent / "scenarios" / "sleeve-align.toml"
 def _run(tmp_path, feedback: bool):
     sc = load_scenario(SCENARIO)
     actions = tuple(
-        dataclasses.replace(a, params=tuple((k, feedback if k == "feedback" else v) for k, v in a.params))
+        dataclasses.replace(
+            a, params=tuple((k, feedback if k == "feedback" else v) for k, v in a.params)
+        )
         for a in sc.actions
     )
     sc = dataclasses.replace(sc, actions=actions, name=f"sleeve-{'on' if feedback else 'off'}")
