@@ -55,11 +55,13 @@ class Drag(FollowPath):
 
         keys = []
         saved = a.q.copy()
-        for node in nodes:
-            q = solve_keyframe(a, active, [PositionTarget(eff.link, eff.center, node)])
-            keys.append(q)
-            a.q = q  # warm-start the next keyframe from this one
-        a.q = saved
+        try:
+            for node in nodes:
+                q = solve_keyframe(a, active, [PositionTarget(eff.link, eff.center, node)])
+                keys.append(q)
+                a.q = q  # warm-start the next keyframe from this one
+        finally:
+            a.q = saved  # planning never moves the actor, even when it fails
         path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
         self.record.details = {"nodes": [np.round(n, 3).tolist() for n in nodes], "legs": methods}
         return a, path

@@ -54,18 +54,20 @@ class Stretch(FollowPath):
         reach = float(self.param("reach_m"))
         keys = []
         saved = a.q.copy()
-        for frac in (0.25, 0.5, 0.75, 1.0):
-            key = solve_keyframe(
-                a,
-                active,
-                [PositionTarget(eff.link, eff.center, p + frac * reach * d, weight=200.0)],
-                directions=stretch_goals(segments, d, weight=frac),
-                anchors=[Anchor(anchor_link, anchor_local)],
-                exact=False,
-            )
-            keys.append(key)
-            a.q = key  # warm start, and the anchor holds relative to the previous keyframe
-        a.q = saved
+        try:
+            for frac in (0.25, 0.5, 0.75, 1.0):
+                key = solve_keyframe(
+                    a,
+                    active,
+                    [PositionTarget(eff.link, eff.center, p + frac * reach * d, weight=200.0)],
+                    directions=stretch_goals(segments, d, weight=frac),
+                    anchors=[Anchor(anchor_link, anchor_local)],
+                    exact=False,
+                )
+                keys.append(key)
+                a.q = key  # warm start, and the anchor holds relative to the previous keyframe
+        finally:
+            a.q = saved  # planning never moves the actor, even when it fails
         path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
         self.record.details = {"stretch_direction": np.round(d, 3).tolist(), "legs": methods}
         return a, path

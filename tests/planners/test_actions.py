@@ -118,3 +118,17 @@ def test_drag_path_nodes_lie_just_off_the_limb_surface(human):
         gap = np.linalg.norm(node - T[human.tree.index(joint), :3, 3])
         assert gap == pytest.approx(radius + offset, abs=1e-9)
         assert node[2] >= T[human.tree.index(joint), 2, 3]  # over the top, not underneath
+
+
+def test_a_failed_drag_plan_leaves_the_actor_where_it_was(human):
+    from planners.drag import Drag
+
+    q = human.standing()
+    actor = _actor(human, q)
+    ctx = _ctx(actor)
+    # The right hand reaches its own hip, then cannot reach down to the left ankle.
+    drag = Drag(_spec("drag", actor="human", effector="r_hand", along=("r_thigh", "l_foot"),
+                      offset_m=0.05, duration_s=1.0))
+    with pytest.raises(RuntimeError, match="keyframe"):
+        drag.start(ctx)
+    np.testing.assert_array_equal(actor.q, q)
