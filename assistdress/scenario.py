@@ -240,8 +240,25 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
     bvh_fps = t.number("bvh_fps", 30.0, 1.0, 240.0)
     bvh_map = t.get("bvh_map", dict, {}, expected="a table of segment = BVH joint name")
     frames = t.get("keyframes", list, [], expected="a list of keyframe tables")
-    if bvh is not None and frames:
-        raise ScenarioError(f"{t.file}: {t.where}: give either keyframes or bvh, not both")
+    kf_file = t.get(
+        "file", str, None, expected="a TOML file of keyframes, relative to the scenario"
+    )
+    if sum(x is not None and x != [] for x in (bvh, frames or None, kf_file)) > 1:
+        raise ScenarioError(f"{t.file}: {t.where}: give one of keyframes, file or bvh")
+    if kf_file is not None:
+        # A motion of its own: a TOML file whose top level holds `keyframes = [...]`.
+        path = (base_dir / kf_file).resolve()
+        try:
+            data = tomllib.loads(path.read_text())
+        except OSError as exc:
+            raise t.err("file", "a readable keyframe file", f"{path} ({exc.strerror})") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise ScenarioError(f"{path.name}: not valid TOML: {exc}") from None
+        sub = _Table(data, "(top level)", path.name)
+        frames = sub.get("keyframes", list, [], True, "a list of keyframe tables")
+        sub.done()
+        t = _Table({"keyframes": frames}, "(top level)", path.name)
+        t.used.add("keyframes")
     out = []
     last = -1.0
     for i, kf in enumerate(frames):

@@ -373,3 +373,29 @@ def test_unknown_start_reach_feature():
 def test_track_without_a_motion():
     text = MINIMAL.split("[motion]")[0] + ACTION_TAIL
     assert_names(error_of(text, build), "actions[0] (track)", "reference motion")
+
+
+def test_keyframes_from_a_file_of_their_own(tmp_path):
+    (tmp_path / "wave.toml").write_text(
+        "keyframes = [\n  { time_s = 0.0 },\n"
+        "  { time_s = 1.0, joints_deg = { l_shoulder_abduction = 80 } },\n]\n"
+    )
+    text = SLICE.read_text()
+    start, end = text.index("[motion]"), text.index("[simulation]")
+    scenario = tmp_path / "wave-scenario.toml"
+    scenario.write_text(text[:start] + '[motion]\nfile = "wave.toml"\n\n' + text[end:])
+    sc = load_scenario(scenario)
+    assert [k.time_s for k in sc.human_motion.keyframes] == [0.0, 1.0]
+    m = build_models(sc)
+    i = m.human.tree.index("l_shoulder_abduction")
+    assert m.human_motion.at(1.0)[i] == pytest.approx(np.radians(80))
+    (tmp_path / "wave.toml").write_text("keyframes = [ { time_s = 0.0, joint_deg = {} } ]\n")
+    with pytest.raises(
+        ScenarioError, match=r"wave.toml: \(top level\).keyframes\[0\]: unknown key"
+    ):
+        load_scenario(scenario)
+    scenario.write_text(scenario.read_text().replace("wave.toml", "absent.toml"))
+    with pytest.raises(
+        ScenarioError, match=r"wave-scenario.toml: \[motion\].file: expected a readable"
+    ):
+        load_scenario(scenario)

@@ -127,8 +127,16 @@ def test_a_failed_drag_plan_leaves_the_actor_where_it_was(human):
     actor = _actor(human, q)
     ctx = _ctx(actor)
     # The right hand reaches its own hip, then cannot reach down to the left ankle.
-    drag = Drag(_spec("drag", actor="human", effector="r_hand", along=("r_thigh", "l_foot"),
-                      offset_m=0.05, duration_s=1.0))
+    drag = Drag(
+        _spec(
+            "drag",
+            actor="human",
+            effector="r_hand",
+            along=("r_thigh", "l_foot"),
+            offset_m=0.05,
+            duration_s=1.0,
+        )
+    )
     with pytest.raises(RuntimeError, match="keyframe"):
         drag.start(ctx)
     np.testing.assert_array_equal(actor.q, q)
