@@ -132,9 +132,6 @@ def run_scenario(
     Returns:
         The folder, the metrics, and whether every action succeeded.
     """
-    from sim.render import Camera, VideoWriter, render_frame
-    from sim.world import SimulationBlowUp, World
-
     wall0 = time.perf_counter()
     stamp = time.strftime("%Y%m%d-%H%M%S")
     folder = Path(folder) if folder else Path(out_root) / f"{sc.name}-{stamp}"
@@ -144,39 +141,17 @@ def run_scenario(
     log.addHandler(handler)
     log.setLevel(logging.INFO)
     try:
-        return _run(
-            sc,
-            folder,
-            gui,
-            video,
-            quiet,
-            max_sim_s,
-            wall0,
-            World,
-            SimulationBlowUp,
-            Camera,
-            VideoWriter,
-            render_frame,
-        )
+        return _run(sc, folder, gui, video, quiet, max_sim_s, wall0)
     finally:
         log.removeHandler(handler)
         handler.close()
 
 
-def _run(
-    sc,
-    folder,
-    gui,
-    video,
-    quiet,
-    max_sim_s,
-    wall0,
-    World,
-    SimulationBlowUp,
-    Camera,
-    VideoWriter,
-    render_frame,
-) -> RunResult:
+def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
+    # PyBullet loads here, not when the module is imported (`import assistdress` stays light).
+    from sim.render import Camera, VideoWriter, render_frame
+    from sim.world import SimulationBlowUp, World
+
     try:
         atomic_write(folder / "scenario.toml", Path(sc.path).read_text())
     except OSError:
