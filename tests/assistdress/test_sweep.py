@@ -143,9 +143,29 @@ def test_real_sweep_and_bench_report(tmp_path, capsys):
     assert all((out / r["case"] / "metrics.json").is_file() for r in rows)
 
     report = tmp_path / "report"
+    # A cloth_step.py result of our own: bench/results/ is not in version control.
+    cloth_step = tmp_path / "cloth_step.json"
+    row = {
+        "target_triangles": 500,
+        "triangles": 494,
+        "vertices": 278,
+        "material": "terry",
+        "dt_s": 1 / 300,
+        "steps": 200,
+        "wrapper_ms_per_step": 0.9,
+        "bare_ms_per_step": 0.7,
+        "wrapper_over_bare": 1.28,
+        "with_body_ms_per_step": 15.3,
+        "load_s": {"wrapper": 0.04, "bare": 0.05, "with_body": 0.05},
+    }
+    cloth_step.write_text(
+        json.dumps(
+            {"benchmark": "cloth_step", "note": "test", "machine": {}, "wall_s": 1.0, "rows": [row]}
+        )
+    )
     res = subprocess.run(
         [sys.executable, str(ROOT / "bench" / "report.py"), str(out / "p000"), str(out / "p001")]
-        + ["--cloth-step", str(ROOT / "bench" / "results" / "cloth_step.json")]
+        + ["--cloth-step", str(cloth_step)]
         + ["--out", str(report)],
         capture_output=True,
         text=True,
