@@ -220,13 +220,19 @@ def _sleeve(verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: floa
     new = np.concatenate(new)
     base = len(verts)
     ring_ids = [loop] + [base + k * n + np.arange(n) for k in range(n_rings)]
+    faces = stitch_rings(ring_ids)
+    return new, np.array(faces), ring_ids[-1], np.concatenate(ring_ids[1:])
+
+
+def stitch_rings(rings: list[np.ndarray]) -> list[tuple[int, int, int]]:
+    """Two triangles per quad between consecutive vertex rings of equal length (a tube)."""
     faces = []
-    for k in range(n_rings):
-        A, B = ring_ids[k], ring_ids[k + 1]
+    for A, B in zip(rings[:-1], rings[1:], strict=True):
+        n = len(A)
         for i in range(n):
             i2 = (i + 1) % n
             faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
-    return new, np.array(faces), ring_ids[-1], np.concatenate(ring_ids[1:])
+    return faces
 
 
 def orient_faces(faces: np.ndarray) -> np.ndarray:
@@ -423,11 +429,7 @@ def shorts(sizing: GarmentSizing | None = None, target_triangles: int = 2000) ->
             new.append((1 - w) * (pts - [0, 0, leg_len * t]) + w * circle)
         verts = np.concatenate([verts] + new)
         rings = [top_ring] + [start + k * m + np.arange(m) for k in range(n_rings)]
-        for k in range(n_rings):
-            A, B = rings[k], rings[k + 1]
-            for i in range(m):
-                i2 = (i + 1) % m
-                faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
+        faces += stitch_rings(rings)
         features[f"{label}_leg_opening"] = Feature(f"{label}_leg_opening", "loop", rings[-1])
         masks[f"{label}_leg"] = np.concatenate(rings[1:])
     faces = orient_faces(np.array(faces))
@@ -477,13 +479,7 @@ def sleeve(
         rings.append(np.stack([np.full(n, x), radius * np.cos(phi), radius * np.sin(phi)], axis=1))
     verts = np.concatenate(rings)
     ring = lambda k: k * n + np.arange(n)  # noqa: E731
-    faces = []
-    for k in range(n_rings):
-        A, B = ring(k), ring(k + 1)
-        for i in range(n):
-            i2 = (i + 1) % n
-            faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
-    faces = orient_faces(np.array(faces))
+    faces = orient_faces(np.array(stitch_rings([ring(k) for k in range(n_rings + 1)])))
     faces = _outward(verts, faces, 0, verts[faces[0]].mean(axis=0) * np.array([0, 1, 1]))
     top = np.abs(phi - np.pi / 2) < np.pi / 4
     features = {
