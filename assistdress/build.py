@@ -140,6 +140,16 @@ def build_models(sc: Scenario) -> Models:
         material = get_material(sc.garment.material or garment.material)
     except KeyError as exc:
         raise _err(sc, "[garment].material", exc.args[0]) from None
+    if a.kind == "robot" and a.start_reach:
+        mass = garment.area() * material.mass_per_area
+        if mass > assistant.payload_kg:
+            raise _err(
+                sc,
+                "[garment].material",
+                f"the {garment.name} weighs {mass:.2f} kg in {material.name}; the "
+                f"{a.robot} that holds it carries at most {assistant.payload_kg:g} kg "
+                "(choose a lighter material or garment)",
+            )
     models = Models(
         human,
         q0,

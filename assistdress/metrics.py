@@ -2,10 +2,9 @@
 
 Per limb, the *dressed fraction* is the share of the limb's length (wrist to shoulder,
 ankle to hip) that lies inside its sleeve or leg tube. A point on the limb is inside the
-tube when the tube's cloth surrounds it: the tube's vertices in a thin slice across the
-limb at that point cover at least ``min_coverage`` of the directions around it within
-``max_radius``. This needs no topology from the deformed cloth, so it holds however the
-sleeve folds.
+tube when the tube's triangles surround it: rays fanned out across the limb from that
+point hit the tube in (nearly) every direction (:func:`surrounded`). This needs no
+topology from the deformed cloth, so it holds however the sleeve folds.
 """
 
 from __future__ import annotations
@@ -60,47 +59,60 @@ def polyline_samples(points: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray
     return samples, tangents
 
 
-def enclosed(
-    point: np.ndarray,
-    axis: np.ndarray,
-    cloth: np.ndarray,
-    slab: float = 0.03,
-    max_radius: float = 0.2,
-    bins: int = 8,
-    min_coverage: float = 0.75,
-) -> bool:
-    """Whether ``cloth`` points surround ``point`` in the slice across ``axis``."""
-    rel = cloth - point
-    along = rel @ axis
-    near = np.abs(along) < slab
-    if not near.any():
-        return False
-    radial = rel[near] - np.outer(along[near], axis)
-    dist = np.linalg.norm(radial, axis=1)
-    radial = radial[dist < max_radius]
-    if len(radial) < 3:
-        return False
-    e1 = np.cross(axis, [0.0, 0.0, 1.0])
-    if np.linalg.norm(e1) < 1e-6:
-        e1 = np.cross(axis, [1.0, 0.0, 0.0])
-    e1 /= np.linalg.norm(e1)
-    e2 = np.cross(axis, e1)
-    ang = np.arctan2(radial @ e2, radial @ e1)
-    occupied = np.unique(((ang + np.pi) / (2 * np.pi) * bins).astype(int) % bins)
-    return len(occupied) >= min_coverage * bins
+def surrounded(
+    points: np.ndarray,
+    axes: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    rays: int = 8,
+    max_radius: float = 0.25,
+    min_hits: int = 7,
+) -> np.ndarray:
+    """Which ``points`` the cloth surface surrounds, across each point's ``axes``.
+
+    From each point, ``rays`` rays fan out evenly in the plane across its axis; the point
+    is inside when at least ``min_hits`` of them hit a triangle within ``max_radius``.
+    A point outside a tube sees it over less than half the circle, so 7 of 8 rays tells
+    inside from beside it. Testing triangles rather than vertices keeps the answer right
+    for a coarse mesh and for a wide sleeve whose wall the limb touches, where no vertex
+    needs to lie in every direction.
+    """
+    import open3d as o3d  # lazy: heavy, and needs libusb at import time
+
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    axes = np.atleast_2d(np.asarray(axes, dtype=float))
+    if len(faces) == 0 or len(points) == 0:
+        return np.zeros(len(points), dtype=bool)
+    axes = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+    helper = np.where(np.abs(axes[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    e1 = np.cross(axes, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(axes, e1)
+    ang = 2 * np.pi * np.arange(rays) / rays
+    dirs = np.cos(ang)[None, :, None] * e1[:, None] + np.sin(ang)[None, :, None] * e2[:, None]
+    origins = np.repeat(points[:, None], rays, axis=1)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.ascontiguousarray(vertices, dtype=np.float32)),
+        o3d.core.Tensor(np.ascontiguousarray(faces, dtype=np.uint32)),
+    )
+    query = np.concatenate([origins, dirs], axis=2).reshape(-1, 6).astype(np.float32)
+    t_hit = scene.cast_rays(o3d.core.Tensor(query))["t_hit"].numpy().reshape(len(points), rays)
+    return (t_hit <= max_radius).sum(axis=1) >= min_hits
+
+
+def tube_faces(faces: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """The triangles of a tube region (a boolean vertex mask): every face touching it,
+    so that the strip stitched to the opening's loop belongs to the tube."""
+    return faces[region[faces].any(axis=1)]
 
 
 def dressed_fraction(
-    limb_points: np.ndarray, tube_vertices: np.ndarray, samples: int = 24, slab: float = 0.03
+    limb_points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, samples: int = 24
 ) -> float:
-    """Share of the limb polyline (distal to proximal) enclosed by the tube's cloth.
-
-    ``slab`` is the half-thickness of each slice; use about the mesh's edge length so
-    that a coarse tube still has a ring of vertices in every slice.
-    """
+    """Share of the limb polyline (distal to proximal) that the tube's triangles surround."""
     pts, tangents = polyline_samples(limb_points, samples)
-    inside = [enclosed(p, t, tube_vertices, slab=slab) for p, t in zip(pts, tangents, strict=True)]
-    return float(np.mean(inside))
+    return float(np.mean(surrounded(pts, tangents, vertices, faces)))
 
 
 def edge_strain(rest: np.ndarray, current: np.ndarray, edges: np.ndarray) -> np.ndarray:
@@ -137,15 +149,13 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     frame_q = hq[np.clip(np.searchsorted(ht, times - 1e-9), 0, len(hq) - 1)]
     out: dict = {"limbs": {}, "history": {"times": np.round(times, 4).tolist()}}
     edges = garment.edges()
-    edge_len = np.linalg.norm(garment.vertices[edges[:, 0]] - garment.vertices[edges[:, 1]], axis=1)
-    slab = max(0.03, 0.75 * float(np.median(edge_len)))
     dressed_limbs = []
     for limb, (region, opening, end, chain) in LIMBS.items():
         if region not in garment.regions or end not in garment.features:
             continue
-        tube = garment.regions[region]
+        tube = tube_faces(garment.faces, garment.regions[region])
         hist = [
-            dressed_fraction(_joint_points(human, q, chain), f[tube], slab=slab)
+            dressed_fraction(_joint_points(human, q, chain), f, tube)
             for q, f in zip(frame_q, frames, strict=True)
         ]
         final = frames[-1]

@@ -24,6 +24,7 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "actor": (str, False, "human"),
         "effector": (str, True, None),
         "feature": (str, True, None),
+        "max_distance_m": ((int, float), False, 0.12),
     },
     "release": {"actor": (str, False, "human"), "effector": (str, True, None)},
     "track": {"duration_s": ((int, float), True, None), "actors": (list, False, None)},
@@ -43,6 +44,14 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "along": (list, True, None),
         "offset_m": ((int, float), False, 0.06),
         "duration_s": ((int, float), False, 2.0),
+        "from_nearest": (bool, False, False),
+    },
+    "reach": {
+        "actor": (str, False, "human"),
+        "effector": (str, True, None),
+        "feature": (str, True, None),
+        "offset_m": ((int, float), False, 0.05),
+        "duration_s": ((int, float), False, 1.5),
     },
     "stretch": {
         "actor": (str, False, "human"),

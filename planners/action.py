@@ -56,7 +56,7 @@ def action_class(type_name: str) -> type[Action]:
         "track": track.Track,
         "idle": idle.Idle,
     }
-    for name in ("align", "drag", "stretch"):
+    for name in ("align", "drag", "stretch", "reach"):
         try:
             module = __import__(f"planners.{name}", fromlist=["ACTION"])
             registry[name] = module.ACTION

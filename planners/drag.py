@@ -3,7 +3,8 @@
 Path nodes are the parent joints of the named segments of the person being dressed,
 offset just off the limb's surface (by the limb's radius plus ``offset_m``, away from
 the torso), so that the begin and end states of each RRT leg are collision-free. Each
-node gives one IK keyframe of the dragging arm; RRT with shortcutting and smoothing
+node gives one IK keyframe (with ``from_nearest``, only the nodes still ahead of where
+the dragging hand already is: see :func:`remaining_nodes`) of the dragging arm; RRT with shortcutting and smoothing
 joins them. The dragging actor may be the person (the paper's jacket: the right hand
 drags the collar up the left arm) or the assistant (a helper or robot pulling the
 sleeve up the person's arm, the robotics form of assisted dressing).
@@ -41,6 +42,32 @@ def path_nodes(actor, bodies, offset: float) -> list[np.ndarray]:
     return nodes
 
 
+def remaining_nodes(nodes: list[np.ndarray], start: np.ndarray, reached_m: float = 0.03):
+    """The part of the node path still ahead of ``start``.
+
+    ``start`` (where the dragging hand is) is projected onto the polyline of ``nodes``;
+    the nodes before that projection are dropped, so that a drag that begins part-way up
+    the limb (a helper holding the sleeve above the elbow) carries on toward the last
+    node instead of first pulling the cloth back down to the first one. A node within
+    ``reached_m`` of ``start`` counts as reached. The last node is always kept.
+    """
+    pts = np.asarray(nodes, dtype=float)
+    if len(pts) < 2:
+        return [p for p in pts]
+    best, best_seg = np.inf, 0
+    for i in range(len(pts) - 1):
+        a, b = pts[i], pts[i + 1]
+        ab = b - a
+        t = np.clip((start - a) @ ab / max(ab @ ab, 1e-12), 0.0, 1.0)
+        d = np.linalg.norm(a + t * ab - start)
+        if d < best:
+            best, best_seg = d, i
+    ahead = [p for p in pts[best_seg + 1 :]]
+    if len(ahead) > 1 and np.linalg.norm(ahead[0] - start) < reached_m:
+        ahead = ahead[1:]
+    return ahead
+
+
 class Drag(FollowPath):
     """``Drag(effector, {B_i})``."""
 
@@ -48,6 +75,9 @@ class Drag(FollowPath):
         a = ctx.actor(self.param("actor"))
         eff = a.effector(self.param("effector"))
         nodes = path_nodes(ctx.actor("human"), self.param("along"), float(self.param("offset_m")))
+        if self.param("from_nearest"):
+            T = a.fk()
+            nodes = remaining_nodes(nodes, T[eff.link, :3, :3] @ eff.center + T[eff.link, :3, 3])
         active = limb_joints(a.tree, eff.name)
         if a.name != "human" and eff.name.endswith("hand"):
             active += spine_joints(a.tree)  # a helper leans in
@@ -63,7 +93,11 @@ class Drag(FollowPath):
         finally:
             a.q = saved  # planning never moves the actor, even when it fails
         path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
-        self.record.details = {"nodes": [np.round(n, 3).tolist() for n in nodes], "legs": methods}
+        self.record.details = {
+            "nodes_ahead": len(nodes),
+            "nodes": [np.round(n, 3).tolist() for n in nodes],
+            "legs": methods,
+        }
         return a, path
 
 

@@ -97,3 +97,36 @@ def plan_through(
     elif times[-1] == 0:
         times = np.linspace(0.0, max(min_duration, 1e-3), len(times))
     return JointPath(times, np.array(poses)), methods
+
+
+def limit_point_speed(
+    path: JointPath, point_at, max_speed: float, substeps: int = 8
+) -> tuple[JointPath, float]:
+    """``path`` slowed, leg by leg, so that a point on the body never exceeds ``max_speed``.
+
+    ``point_at(q)`` gives the point's world position (a robot's tool centre point). Each
+    leg between samples is checked at ``substeps`` poses along its joint-space line (the
+    path is linear in joint space there, but the point's path is not) and stretched in
+    time by the ratio of its peak speed to ``max_speed`` where that is above one; legs that
+    are slow enough keep their timing. Returns the new path and the peak speed it reaches.
+    """
+    times = path.times
+    if len(times) < 2:
+        return path, 0.0
+    new_times = [0.0]
+    peak = 0.0
+    for k in range(len(times) - 1):
+        span = times[k + 1] - times[k]
+        s = np.linspace(0.0, 1.0, substeps + 1)
+        pts = np.array(
+            [point_at(path.poses[k] + si * (path.poses[k + 1] - path.poses[k])) for si in s]
+        )
+        length = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+        if span <= 0:
+            new_times.append(new_times[-1])
+            continue
+        v = float(length.max()) * substeps / span
+        factor = max(1.0, v / max_speed)
+        peak = max(peak, v / factor)
+        new_times.append(new_times[-1] + span * factor)
+    return JointPath(np.array(new_times), path.poses), peak

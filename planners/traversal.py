@@ -10,7 +10,12 @@ from __future__ import annotations
 import numpy as np
 
 from planners.action import Action
-from planners.limbs import JointPath
+from planners.limbs import JointPath, limit_point_speed
+
+# A robot's tool near a person moves at most this fast in planned motion (m/s): under the
+# 0.25 m/s reduced-speed cap of the hardware layer's safety envelope, with margin for the
+# controller's tracking.
+ROBOT_TOOL_SPEED_MPS = 0.2
 
 
 class FollowPath(Action):
@@ -21,6 +26,14 @@ class FollowPath(Action):
 
     def start(self, ctx) -> None:
         self.actor, self.path = self.plan(ctx)
+        if getattr(self.actor.model, "payload_kg", None) is not None:  # a robot arm
+            eff = self.actor.effector(self.param("effector") or "tool")
+            self.path, peak = limit_point_speed(
+                self.path,
+                lambda q: self.actor.effector_position(eff.name, q),
+                float(self.param("max_tool_speed_mps") or ROBOT_TOOL_SPEED_MPS),
+            )
+            self.record.details["planned_peak_tool_speed_mps"] = round(peak, 3)
         self.t0 = ctx.time
         self.record.details.setdefault("planned_duration_s", round(self.path.duration, 3))
 

@@ -324,6 +324,16 @@ def torso_garment(
             all_faces.append(sf)
             features[f"{label}_cuff"] = Feature(f"{label}_cuff", "loop", cuff)
             regions[f"{label}_sleeve"] = sleeve_ids
+            # The top of the armhole seam and the sleeve's first ring under it: where a
+            # helper holds a sleeve open and pulls it up the arm (as a hand holds a lone
+            # sleeve's opening).
+            z = verts[loop, 2]
+            top = z >= z.max() - 0.25 * (z.max() - z.min())
+            features[f"{label}_armhole_top"] = Feature(
+                f"{label}_armhole_top",
+                "patch",
+                np.concatenate([loop[top], sleeve_ids[: len(loop)][top]]),
+            )
     faces = orient_faces(np.concatenate(all_faces))
     faces = _outward(verts, faces, 0, verts[faces[0]].mean(axis=0) * np.array([1, 1, 0]))
     V = len(verts)

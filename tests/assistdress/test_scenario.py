@@ -399,3 +399,20 @@ def test_keyframes_from_a_file_of_their_own(tmp_path):
         ScenarioError, match=r"wave-scenario.toml: \[motion\].file: expected a readable"
     ):
         load_scenario(scenario)
+
+
+def test_a_robot_is_refused_a_garment_over_its_payload():
+    robot = (
+        "[assistant]\nkind = 'robot'\nrobot = 'open-manipulator-x'\n"
+        "position = [-0.55, 0, 1.3]\nstart_reach = { tool = 'grip_collar' }\n[motion]"
+    )
+    heavy = replace(
+        "[motion]", robot, replace("triangles = 300", 'triangles = 300\nmaterial = "denim"')
+    )
+    assert_names(
+        error_of(heavy, build), "[garment].material", "0.5", "open-manipulator-x", "lighter"
+    )
+    light = replace(
+        "[motion]", robot, replace("triangles = 300", 'triangles = 300\nmaterial = "cotton"')
+    )
+    assert build(light).assistant.payload_kg == 0.5

@@ -140,3 +140,72 @@ def test_a_failed_drag_plan_leaves_the_actor_where_it_was(human):
     with pytest.raises(RuntimeError, match="keyframe"):
         drag.start(ctx)
     np.testing.assert_array_equal(actor.q, q)
+
+
+def test_a_drag_from_nearest_skips_the_nodes_behind_the_hand():
+    from planners.drag import remaining_nodes
+
+    nodes = [np.array([0.0, 0, 0]), np.array([0.3, 0, 0]), np.array([0.6, 0, 0])]
+    # Part-way along the second leg: only the last node is ahead.
+    ahead = remaining_nodes(nodes, np.array([0.4, 0.05, 0.0]))
+    assert len(ahead) == 1 and np.allclose(ahead[0], nodes[2])
+    # Before the first node: the whole path is ahead but the first (reached) node.
+    ahead = remaining_nodes(nodes, np.array([-0.01, 0.0, 0.0]))
+    assert [a[0] for a in ahead] == [0.3, 0.6]
+    # Far from the first node, on the first leg: the path continues from its second node.
+    ahead = remaining_nodes(nodes, np.array([0.1, 0.0, 0.0]))
+    assert [a[0] for a in ahead] == [0.3, 0.6]
+    # At the end: the last node is kept so the drag still has a goal.
+    assert len(remaining_nodes(nodes, nodes[2])) == 1
+
+
+def test_point_speed_limit_slows_only_the_fast_legs():
+    from planners.limbs import JointPath, limit_point_speed
+
+    # One joint; the point is at 2*q, so its speed is twice the joint's.
+    path = JointPath(np.array([0.0, 1.0, 2.0]), np.array([[0.0], [0.05], [0.55]]))
+    slow, peak = limit_point_speed(path, lambda q: np.array([2.0 * q[0], 0, 0]), 0.2)
+    assert slow.times[1] == pytest.approx(1.0)  # 0.1 m/s: unchanged
+    assert slow.times[2] - slow.times[1] == pytest.approx(5.0)  # 1.0 m/s -> 0.2 m/s
+    assert peak == pytest.approx(0.2)
+    np.testing.assert_array_equal(slow.poses, path.poses)
+
+
+def test_reach_stops_short_of_the_feature_toward_the_hand():
+    from planners.reach import reach_goal
+
+    ring = np.array([[1.0, 0.1, 0.0], [1.0, -0.1, 0.0], [1.0, 0.0, 0.1], [1.0, 0.0, -0.1]])
+    goal = reach_goal(ring, np.array([0.0, 0.0, 0.0]), 0.05)
+    np.testing.assert_allclose(goal, [0.95, 0.0, 0.0], atol=1e-12)
+    # Closer than the offset: the goal is the hand itself, never past it.
+    goal = reach_goal(ring, np.array([0.98, 0.0, 0.0]), 0.05)
+    np.testing.assert_allclose(goal, [0.98, 0.0, 0.0], atol=1e-12)
+
+
+def test_a_grip_out_of_reach_fails_and_glues_nothing(human):
+    from planners.grip import Grip
+    from sim.garment import Feature
+
+    actor = _actor(human, human.standing())
+    hand = actor.effector_position("r_hand")
+    glued = []
+    cloth = SimpleNamespace(
+        positions=lambda: np.array([hand + [0.3, 0.0, 0.0], hand + [0.05, 0.0, 0.0]]),
+        grip=lambda v, body, link: glued.append(v) or "grip",
+    )
+    garment = SimpleNamespace(
+        feature=lambda name: {
+            "far": Feature("far", "patch", np.array([0])),
+            "near": Feature("near", "patch", np.array([1])),
+        }[name]
+    )
+    ctx = DressingContext(
+        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
+    )
+    far = Grip(_spec("grip", actor="human", effector="r_hand", feature="far", max_distance_m=0.12))
+    assert far.update(ctx) and far.record.status == "failed" and "0.30 m" in far.record.reason
+    assert glued == [] and not ctx.grips
+    near = Grip(
+        _spec("grip", actor="human", effector="r_hand", feature="near", max_distance_m=0.12)
+    )
+    assert near.update(ctx) and near.record.status == "done" and len(glued) == 1

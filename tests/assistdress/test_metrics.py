@@ -1,0 +1,51 @@
+"""The dressing metrics on hand-made geometry: which limb points a tube surrounds."""
+
+import numpy as np
+import pytest
+
+from assistdress import metrics as M
+from sim.garments import sleeve
+
+
+@pytest.fixture(scope="module")
+def tube():
+    g = sleeve(radius=0.1, length=0.5, target_triangles=200)  # along +x from the origin
+    return g.vertices, g.faces
+
+
+def _line(x0, x1, y=0.0, z=0.0):
+    return np.array([[x0, y, z], [x1, y, z]])
+
+
+def test_a_limb_along_the_middle_of_a_tube_is_inside_where_the_tube_is(tube):
+    V, F = tube
+    # Limb from x = -0.25 to 0.75: the tube covers x in [0, 0.5], half of it.
+    frac = M.dressed_fraction(_line(-0.25, 0.75), V, F, samples=41)
+    assert frac == pytest.approx(0.5, abs=0.05)
+
+
+def test_a_limb_touching_the_wall_of_a_wide_tube_is_still_inside(tube):
+    V, F = tube
+    # 8 cm off the axis of a 10 cm tube: no vertex lies in most directions close by,
+    # but the wall is all around.
+    assert M.dressed_fraction(_line(0.05, 0.45, y=0.08), V, F) == 1.0
+
+
+def test_a_limb_beside_a_tube_is_not_inside(tube):
+    V, F = tube
+    assert M.dressed_fraction(_line(0.05, 0.45, y=0.13), V, F) == 0.0
+    assert M.dressed_fraction(_line(0.05, 0.45, y=0.3), V, F) == 0.0
+
+
+def test_a_flat_sheet_under_the_limb_does_not_count():
+    V = np.array([[0, -0.2, -0.05], [0.5, -0.2, -0.05], [0.5, 0.2, -0.05], [0, 0.2, -0.05]], float)
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    assert M.dressed_fraction(_line(0.05, 0.45), V, F) == 0.0
+
+
+def test_tube_faces_include_the_strip_stitched_to_the_opening(tube):
+    V, F = tube
+    region = np.zeros(len(V), dtype=bool)
+    region[V[:, 0] > 0.01] = True  # every ring but the first (the "armhole")
+    faces = M.tube_faces(F, region)
+    assert len(faces) == len(F)  # the first strip touches ring 1, so it is kept
