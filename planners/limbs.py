@@ -99,34 +99,75 @@ def plan_through(
     return JointPath(times, np.array(poses)), methods
 
 
-def limit_point_speed(
-    path: JointPath, point_at, max_speed: float, substeps: int = 8
-) -> tuple[JointPath, float]:
-    """``path`` slowed, leg by leg, so that a point on the body never exceeds ``max_speed``.
+def smooth_rest_to_rest(
+    path: JointPath,
+    max_velocity: np.ndarray,
+    max_acceleration: np.ndarray,
+    max_jerk: np.ndarray,
+    point_at=None,
+    max_point_speed: float | None = None,
+    fraction: float = 0.8,
+    rate_hz: float = 100.0,
+) -> tuple[JointPath, dict]:
+    """``path`` as one smooth rest-to-rest motion that a robot controller can follow.
 
-    ``point_at(q)`` gives the point's world position (a robot's tool centre point). Each
-    leg between samples is checked at ``substeps`` poses along its joint-space line (the
-    path is linear in joint space there, but the point's path is not) and stretched in
-    time by the ratio of its peak speed to ``max_speed`` where that is above one; legs that
-    are slow enough keep their timing. Returns the new path and the peak speed it reaches.
+    The waypoints become the control points of a clamped cubic B-spline (it starts and
+    ends on the first and last waypoint and stays in their convex hull, so it cuts the
+    corners of the planned polyline by little), and the spline parameter follows a
+    minimum-jerk time law. The duration is the path's own or longer: long enough that
+    joint velocity, acceleration and jerk stay within ``fraction`` of the limits, and,
+    with ``point_at``, that the point (the tool) stays under ``max_point_speed``.
+
+    Returns:
+        The new path sampled at ``rate_hz`` and the peaks it reaches (velocity,
+        acceleration and jerk as fractions of the limits, point speed in m/s).
     """
-    times = path.times
-    if len(times) < 2:
-        return path, 0.0
-    new_times = [0.0]
-    peak = 0.0
-    for k in range(len(times) - 1):
-        span = times[k + 1] - times[k]
-        s = np.linspace(0.0, 1.0, substeps + 1)
-        pts = np.array(
-            [point_at(path.poses[k] + si * (path.poses[k + 1] - path.poses[k])) for si in s]
+    from scipy.interpolate import BSpline
+
+    P = np.asarray(path.poses, dtype=float)
+    keep = np.concatenate([[True], np.any(np.abs(np.diff(P, axis=0)) > 1e-9, axis=1)])
+    P = P[keep]
+    if len(P) < 2:
+        return path, {"velocity": 0.0, "acceleration": 0.0, "jerk": 0.0, "point_speed_mps": 0.0}
+    k = min(3, len(P) - 1)
+    inner = np.linspace(0.0, 1.0, len(P) - k + 1)
+    knots = np.concatenate([np.zeros(k), inner, np.ones(k)])
+    spline = BSpline(knots, P, k)
+
+    def sample(duration: float):
+        n = max(int(np.ceil(duration * rate_hz)), 8) + 1
+        t = np.linspace(0.0, duration, n)
+        tau = t / duration
+        u = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
+        return t, spline(u)
+
+    def peaks(t, q):
+        dt = t[1] - t[0]
+        v = np.diff(q, axis=0) / dt
+        a = np.diff(v, axis=0) / dt
+        j = np.diff(a, axis=0) / dt
+        out = {
+            "velocity": float((np.abs(v) / max_velocity).max()),
+            "acceleration": float((np.abs(a) / max_acceleration).max()),
+            "jerk": float((np.abs(j) / max_jerk).max()),
+            "point_speed_mps": 0.0,
+        }
+        if point_at is not None:
+            pts = np.array([point_at(qi) for qi in q])
+            out["point_speed_mps"] = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).max() / dt)
+        return out
+
+    duration = max(path.duration, 0.2)
+    for _ in range(6):  # velocity ~ 1/T, acceleration ~ 1/T^2, jerk ~ 1/T^3
+        t, q = sample(duration)
+        pk = peaks(t, q)
+        scale = max(
+            pk["velocity"] / fraction,
+            np.sqrt(pk["acceleration"] / fraction),
+            np.cbrt(pk["jerk"] / fraction),
+            pk["point_speed_mps"] / max_point_speed if max_point_speed else 0.0,
         )
-        length = np.linalg.norm(np.diff(pts, axis=0), axis=1)
-        if span <= 0:
-            new_times.append(new_times[-1])
-            continue
-        v = float(length.max()) * substeps / span
-        factor = max(1.0, v / max_speed)
-        peak = max(peak, v / factor)
-        new_times.append(new_times[-1] + span * factor)
-    return JointPath(np.array(new_times), path.poses), peak
+        if scale <= 1.0:
+            break
+        duration *= scale * 1.02
+    return JointPath(t, q), pk

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from planners.action import Action
-from planners.limbs import JointPath, limit_point_speed
+from planners.limbs import JointPath, smooth_rest_to_rest
 
 # A robot's tool near a person moves at most this fast in planned motion (m/s): under the
 # 0.25 m/s reduced-speed cap of the hardware layer's safety envelope, with margin for the
@@ -26,14 +26,19 @@ class FollowPath(Action):
 
     def start(self, ctx) -> None:
         self.actor, self.path = self.plan(ctx)
-        if getattr(self.actor.model, "payload_kg", None) is not None:  # a robot arm
+        model = self.actor.model
+        if getattr(model, "payload_kg", None) is not None:  # a robot arm: smooth, slow tool
             eff = self.actor.effector(self.param("effector") or "tool")
-            self.path, peak = limit_point_speed(
+            tree = self.actor.tree
+            self.path, peaks = smooth_rest_to_rest(
                 self.path,
-                lambda q: self.actor.effector_position(eff.name, q),
-                float(self.param("max_tool_speed_mps") or ROBOT_TOOL_SPEED_MPS),
+                tree.max_velocity,
+                model.max_acceleration,
+                model.max_jerk,
+                point_at=lambda q: self.actor.effector_position(eff.name, q),
+                max_point_speed=float(self.param("max_tool_speed_mps") or ROBOT_TOOL_SPEED_MPS),
             )
-            self.record.details["planned_peak_tool_speed_mps"] = round(peak, 3)
+            self.record.details["planned_peaks"] = {k: round(v, 3) for k, v in peaks.items()}
         self.t0 = ctx.time
         self.record.details.setdefault("planned_duration_s", round(self.path.duration, 3))
 

@@ -159,16 +159,26 @@ def test_a_drag_from_nearest_skips_the_nodes_behind_the_hand():
     assert len(remaining_nodes(nodes, nodes[2])) == 1
 
 
-def test_point_speed_limit_slows_only_the_fast_legs():
-    from planners.limbs import JointPath, limit_point_speed
+def test_robot_paths_become_smooth_rest_to_rest_motions_within_the_limits():
+    from planners.limbs import JointPath, smooth_rest_to_rest
 
-    # One joint; the point is at 2*q, so its speed is twice the joint's.
-    path = JointPath(np.array([0.0, 1.0, 2.0]), np.array([[0.0], [0.05], [0.55]]))
-    slow, peak = limit_point_speed(path, lambda q: np.array([2.0 * q[0], 0, 0]), 0.2)
-    assert slow.times[1] == pytest.approx(1.0)  # 0.1 m/s: unchanged
-    assert slow.times[2] - slow.times[1] == pytest.approx(5.0)  # 1.0 m/s -> 0.2 m/s
-    assert peak == pytest.approx(0.2)
-    np.testing.assert_array_equal(slow.poses, path.poses)
+    # A fast two-joint polyline with a sharp corner; the point is at (q0, q1, 0) (metres).
+    path = JointPath(np.array([0.0, 0.1, 0.2]), np.array([[0.0, 0.0], [0.5, 0.0], [0.5, 0.5]]))
+    vmax, amax, jmax = np.full(2, 2.0), np.full(2, 10.0), np.full(2, 100.0)
+    smooth, peaks = smooth_rest_to_rest(
+        path, vmax, amax, jmax, point_at=lambda q: np.array([q[0], q[1], 0.0]), max_point_speed=0.2
+    )
+    np.testing.assert_allclose(smooth.poses[0], [0.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(smooth.poses[-1], [0.5, 0.5], atol=1e-12)
+    dt = smooth.times[1] - smooth.times[0]
+    v = np.diff(smooth.poses, axis=0) / dt
+    a = np.diff(v, axis=0) / dt
+    j = np.diff(a, axis=0) / dt
+    assert np.abs(v).max() <= 0.8 * 2.0 + 1e-9 and np.abs(a).max() <= 0.8 * 10.0 + 1e-9
+    assert np.abs(j).max() <= 0.8 * 100.0 + 1e-6
+    assert np.linalg.norm(v, axis=1).max() <= 0.2 + 1e-9  # the point's speed cap
+    assert np.abs(v[0]).max() < 0.05 and np.abs(v[-1]).max() < 0.05  # starts and ends at rest
+    assert peaks["point_speed_mps"] <= 0.2 + 1e-9 and smooth.duration > path.duration
 
 
 def test_reach_stops_short_of_the_feature_toward_the_hand():

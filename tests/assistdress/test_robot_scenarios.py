@@ -1,0 +1,63 @@
+"""Robot assistants (sim tier): each shipped robot scenario on a coarse robe, for its first
+seconds. The robot takes hold of the robe, moves under the tool-speed cap near the person,
+keeps clear of the head, and writes a trajectory the hardware layer accepts."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+
+import numpy as np
+import pytest
+
+from assistdress.runner import run_scenario
+from assistdress.scenario import load_scenario
+from hw.safety import CartesianLimits, SafetyEnvelope, check_trajectory, resample
+from hw.trajectory import Trajectory
+from robots import get_robot
+
+pytestmark = pytest.mark.sim
+
+CASES = {
+    # scenario: (triangles, simulated seconds: past the robot's first motion)
+    "robe-robot-ur5e": (300, 6.0),
+    "robe-robot-dynamixel": (300, 3.0),
+}
+
+
+@pytest.fixture(scope="module", params=sorted(CASES))
+def robot_run(request, tmp_path_factory):
+    name = request.param
+    triangles, max_sim_s = CASES[name]
+    sc = load_scenario(name)
+    sc = dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=triangles))
+    folder = tmp_path_factory.mktemp(name) / "run"
+    res = run_scenario(sc, video=False, quiet=True, folder=folder, max_sim_s=max_sim_s)
+    return name, sc, res
+
+
+def test_the_robot_takes_hold_of_the_robe(robot_run):
+    _, _, res = robot_run
+    assert res.metrics["status"] == "stopped", res.metrics["reason"]  # at max_sim_s, no blow-up
+    records = json.loads((res.folder / "actions.json").read_text())
+    grip = records[0]
+    assert grip["type"] == "grip" and grip["status"] == "done", grip["reason"]
+    assert grip["details"]["distance_to_feature_m"] < 0.12
+
+
+def test_the_robot_keeps_its_tool_slow_and_away_from_the_head(robot_run):
+    _, _, res = robot_run
+    a = res.metrics["assistant"]
+    assert a["effector"] == "tool"
+    assert a["peak_tool_speed_mps"] < 0.25
+    assert a["closest_to_head_m"] > 0.15
+
+
+def test_the_robot_trajectory_passes_the_hardware_safety_check(robot_run):
+    _, sc, res = robot_run
+    robot = get_robot(sc.assistant.robot)
+    traj = Trajectory.load(res.folder / "assistant_trajectory.json", model=robot)
+    assert traj.robot == robot.name and len(traj.times) > 10
+    assert np.ptp(traj.positions, axis=0).max() > 0.0 or sc.assistant.robot != "ur5e"
+    envelope = SafetyEnvelope.from_model(robot, cartesian=CartesianLimits())
+    check_trajectory(resample(traj, robot.controller_rate_hz), envelope)
