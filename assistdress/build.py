@@ -129,8 +129,17 @@ def build_models(sc: Scenario) -> Models:
                 f"garment {garment.name!r} has no feature {name!r}; expected one of: {', '.join(sorted(garment.features))}",
             )
     if a.start_reach:
+        avoid = None
+        if a.kind == "robot":  # a robot's start pose keeps clear of the person, as its plans do
+            from planners.context import ROBOT_CLEARANCE_M
+            from planners.ik import SphereObstacles
+
+            avoid = SphereObstacles(
+                human.tree.sphere_centers(human.tree.fk(q0)),
+                human.tree.sphere_radius + ROBOT_CLEARANCE_M,
+            )
         assistant_q0 = _reach_start(
-            sc, "assistant", a.start_reach, assistant, assistant_q0, assistant_base, garment
+            sc, "assistant", a.start_reach, assistant, assistant_q0, assistant_base, garment, avoid
         )
         if assistant_motion is not None:
             assistant_motion = _motion(
@@ -165,8 +174,11 @@ def build_models(sc: Scenario) -> Models:
     return models
 
 
-def _reach_start(sc: Scenario, who: str, reach, model, q0, base, garment: Garment) -> np.ndarray:
-    """A start pose with each named effector just outside its feature (IK)."""
+def _reach_start(
+    sc: Scenario, who: str, reach, model, q0, base, garment: Garment, obstacles=None
+) -> np.ndarray:
+    """A start pose with each named effector just outside its feature (IK), clear of
+    ``obstacles`` (the person, for a robot)."""
     from planners.ik import CollisionFreeIK, PositionTarget
 
     effs = effectors_for(model)
@@ -205,8 +217,8 @@ def _reach_start(sc: Scenario, who: str, reach, model, q0, base, garment: Garmen
     else:
         pairs = model.tree.collision_pairs(model.home)
     ik = CollisionFreeIK(model.tree, pairs, base=base)
-    res = ik.solve(q0, sorted(set(active), key=model.tree.index), targets)
-    if not res.success and res.position_error > 0.02:
+    res = ik.solve(q0, sorted(set(active), key=model.tree.index), targets, obstacles=obstacles)
+    if res.max_penetration > 1e-3 or (not res.success and res.position_error > 0.02):
         raise _err(
             sc,
             f"[{who}].start_reach",

@@ -84,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _scenario(args):
-    from assistdress.scenario import load_scenario
+    from assistdress.scenario import without_feedback, load_scenario
 
     sc = load_scenario(args.scenario)
     if getattr(args, "triangles", None):
@@ -94,13 +94,7 @@ def _scenario(args):
     if getattr(args, "seed", None) is not None:
         sc = dataclasses.replace(sc, seed=args.seed)
     if getattr(args, "no_feedback", False):
-        actions = tuple(
-            dataclasses.replace(
-                a, params=tuple((k, False if k == "feedback" else v) for k, v in a.params)
-            )
-            for a in sc.actions
-        )
-        sc = dataclasses.replace(sc, actions=actions, name=f"{sc.name}-nofeedback")
+        sc = without_feedback(sc)
     return sc
 
 

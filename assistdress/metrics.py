@@ -66,16 +66,17 @@ def surrounded(
     faces: np.ndarray,
     rays: int = 8,
     max_radius: float = 0.25,
-    min_hits: int = 7,
+    min_hits: int = 5,
 ) -> np.ndarray:
     """Which ``points`` the cloth surface surrounds, across each point's ``axes``.
 
     From each point, ``rays`` rays fan out evenly in the plane across its axis; the point
     is inside when at least ``min_hits`` of them hit a triangle within ``max_radius``.
-    A point outside a tube sees it over less than half the circle, so 7 of 8 rays tells
-    inside from beside it. Testing triangles rather than vertices keeps the answer right
-    for a coarse mesh and for a wide sleeve whose wall the limb touches, where no vertex
-    needs to lie in every direction.
+    From outside a (convex) tube the tube covers less than half the circle, so at most 4
+    of 8 evenly spaced rays can hit it: 5 of 8 tells inside from beside it, and still
+    counts a point near a tube's obliquely cut end (a cuff or an armhole seam), where a
+    few rays leave through the opening. Testing triangles rather than vertices keeps the
+    answer right for a coarse mesh and for a wide sleeve whose wall the limb touches.
     """
     import open3d as o3d  # lazy: heavy, and needs libusb at import time
 

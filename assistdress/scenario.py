@@ -10,6 +10,7 @@ The format is documented in ``docs/scenarios.md``; shipped scenarios live in
 
 from __future__ import annotations
 
+import dataclasses
 import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
@@ -478,3 +479,15 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios shipped with the package."""
     return sorted(f.name[:-5] for f in SHIPPED.iterdir() if f.name.endswith(".toml"))
+
+
+def without_feedback(sc: Scenario) -> Scenario:
+    """The paper's ablation: every Align moves straight at its feature (``feedback =
+    false``); the name gets ``-nofeedback`` so that its run folder says so."""
+    actions = tuple(
+        dataclasses.replace(
+            a, params=tuple((k, False if k == "feedback" else v) for k, v in a.params)
+        )
+        for a in sc.actions
+    )
+    return dataclasses.replace(sc, actions=actions, name=f"{sc.name}-nofeedback")

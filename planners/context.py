@@ -105,6 +105,10 @@ class ActionRecord:
         }
 
 
+# How far a robot's collision spheres keep from the person's in planning (m).
+ROBOT_CLEARANCE_M = 0.02
+
+
 @dataclass
 class DressingContext:
     """Everything an action may read or change.
@@ -140,3 +144,25 @@ class DressingContext:
             raise KeyError(
                 f"no actor {name!r} in this scenario; expected one of: {', '.join(self.actors)}"
             ) from None
+
+    def obstacles_for(self, actor: Actor, margin: float = ROBOT_CLEARANCE_M):
+        """The other actors' collision spheres where they are now, as obstacles for a robot.
+
+        A robot's planned motions (IK keyframes and RRT legs) must keep every one of its
+        spheres ``margin`` metres clear of the person's; people (the dressing character, a
+        helper) are planned without: they touch cloth and each other as people do. Returns
+        ``None`` for an actor that is not a robot arm.
+        """
+        if getattr(actor.model, "payload_kg", None) is None:
+            return None
+        from planners.ik import SphereObstacles
+
+        centers, radii = [], []
+        for other in self.actors.values():
+            if other is actor:
+                continue
+            centers.append(other.tree.sphere_centers(other.fk()))
+            radii.append(other.tree.sphere_radius + margin)
+        if not centers:
+            return None
+        return SphereObstacles(np.concatenate(centers), np.concatenate(radii))

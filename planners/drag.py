@@ -83,16 +83,21 @@ class Drag(FollowPath):
             active += spine_joints(a.tree)  # a helper leans in
         from planners.ik import PositionTarget
 
+        obstacles = ctx.obstacles_for(a)  # a robot keeps clear of the person
         keys = []
         saved = a.q.copy()
         try:
             for node in nodes:
-                q = solve_keyframe(a, active, [PositionTarget(eff.link, eff.center, node)])
+                q = solve_keyframe(
+                    a, active, [PositionTarget(eff.link, eff.center, node)], obstacles=obstacles
+                )
                 keys.append(q)
                 a.q = q  # warm-start the next keyframe from this one
         finally:
             a.q = saved  # planning never moves the actor, even when it fails
-        path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
+        path, methods = plan_through(
+            a, keys, active, ctx.rng, float(self.param("duration_s")), obstacles=obstacles
+        )
         self.record.details = {
             "nodes_ahead": len(nodes),
             "nodes": [np.round(n, 3).tolist() for n in nodes],

@@ -58,12 +58,14 @@ def plan_through(
     rng,
     min_duration: float,
     speed_fraction: float = 0.5,
+    obstacles=None,
 ) -> tuple[JointPath, list[str]]:
     """A collision-free path from the actor's pose through full-pose ``keyframes``.
 
     Each leg between keyframes is planned by RRT-Connect with shortcutting and smoothing
     in the ``active`` joints (sphere model, Eq. 1); the whole path is stretched in time to
-    last at least ``min_duration`` seconds. Returns the path and how each leg was found.
+    last at least ``min_duration`` seconds. ``obstacles`` (world-fixed spheres, e.g. the
+    person around a robot) are avoided too. Returns the path and how each leg was found.
     """
     from planners.rrt import plan_path, sphere_collision_free
 
@@ -73,7 +75,14 @@ def plan_through(
     times, poses, methods = [0.0], [actor.q.copy()], []
     current = actor.q.copy()
     for key in keyframes:
-        is_free = sphere_collision_free(tree, actor.pairs, current, idx, base=actor.base)
+        is_free = sphere_collision_free(
+            tree,
+            actor.pairs,
+            current,
+            idx,
+            base=actor.base,
+            obstacles=None if obstacles is None else (obstacles.centers, obstacles.radii),
+        )
         path = plan_path(
             is_free,
             current[idx],

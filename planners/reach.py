@@ -37,12 +37,17 @@ class Reach(FollowPath):
         active = limb_joints(a.tree, eff.name)
         if a.name != "human" and eff.name.endswith("hand"):
             active += spine_joints(a.tree)
+        obstacles = ctx.obstacles_for(a)  # a robot keeps clear of the person
         saved = a.q.copy()
         try:
-            key = solve_keyframe(a, active, [PositionTarget(eff.link, eff.center, goal)])
+            key = solve_keyframe(
+                a, active, [PositionTarget(eff.link, eff.center, goal)], obstacles=obstacles
+            )
         finally:
             a.q = saved
-        path, methods = plan_through(a, [key], active, ctx.rng, float(self.param("duration_s")))
+        path, methods = plan_through(
+            a, [key], active, ctx.rng, float(self.param("duration_s")), obstacles=obstacles
+        )
         self.record.details = {"goal": np.round(goal, 3).tolist(), "legs": methods}
         return a, path
 

@@ -49,3 +49,24 @@ def test_tube_faces_include_the_strip_stitched_to_the_opening(tube):
     region[V[:, 0] > 0.01] = True  # every ring but the first (the "armhole")
     faces = M.tube_faces(F, region)
     assert len(faces) == len(F)  # the first strip touches ring 1, so it is kept
+
+
+def test_points_near_an_obliquely_cut_end_still_count(tube):
+    V, F = tube
+    # Cut the tube's far end at 45 degrees: keep the faces whose centroid is before the
+    # plane x + z = 0.4 (so the top of the tube ends at x = 0.3, the bottom at x = 0.5).
+    c = V[F].mean(axis=1)
+    cut = F[c[:, 0] + c[:, 2] < 0.4]
+    inside = M.surrounded(np.array([[0.34, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]), V, cut)
+    assert inside.all()
+    # Past the longest side of the cut: outside.
+    beyond = M.surrounded(np.array([[0.55, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]), V, cut)
+    assert not beyond.any()
+
+
+@pytest.mark.parametrize("gap", [0.105, 0.12, 0.2])
+def test_no_point_outside_a_tube_counts_at_any_angle(tube, gap):
+    V, F = tube
+    for ang in np.linspace(0.0, 2 * np.pi, 13):
+        p = np.array([[0.25, gap * np.cos(ang), gap * np.sin(ang)]])
+        assert not M.surrounded(p, np.array([[1.0, 0.0, 0.0]]), V, F).any()

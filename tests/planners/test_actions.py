@@ -219,3 +219,30 @@ def test_a_grip_out_of_reach_fails_and_glues_nothing(human):
         _spec("grip", actor="human", effector="r_hand", feature="near", max_distance_m=0.12)
     )
     assert near.update(ctx) and near.record.status == "done" and len(glued) == 1
+
+
+def test_a_robot_plans_around_the_person_and_people_plan_without(human):
+    from robots import get_robot
+
+    person = _actor(human, human.standing())
+    ur = get_robot("ur5e")
+    robot = Actor(
+        "assistant",
+        ur.tree,
+        None,
+        np.eye(4),
+        ur.home.copy(),
+        None,
+        0.0,
+        {},
+        ur.tree.collision_pairs(ur.home),
+        ur,
+    )
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
+    )
+    obst = ctx.obstacles_for(robot, margin=0.02)
+    assert len(obst.radii) == len(human.tree.sphere_radius)
+    np.testing.assert_allclose(obst.radii, human.tree.sphere_radius + 0.02)
+    np.testing.assert_allclose(obst.centers, human.tree.sphere_centers(human.tree.fk(person.q)))
+    assert ctx.obstacles_for(person) is None
