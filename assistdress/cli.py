@@ -84,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def _scenario(args):
-    from assistdress.scenario import without_feedback, load_scenario
+    from assistdress.scenario import load_scenario, without_feedback
 
     sc = load_scenario(args.scenario)
     if getattr(args, "triangles", None):
