@@ -145,13 +145,22 @@ class DressingContext:
                 f"no actor {name!r} in this scenario; expected one of: {', '.join(self.actors)}"
             ) from None
 
-    def obstacles_for(self, actor: Actor, margin: float = ROBOT_CLEARANCE_M):
+    def obstacles_for(
+        self,
+        actor: Actor,
+        margin: float = ROBOT_CLEARANCE_M,
+        free_near: np.ndarray | None = None,
+        free_radius: float = 0.15,
+    ):
         """The other actors' collision spheres where they are now, as obstacles for a robot.
 
         A robot's planned motions (IK keyframes and RRT legs) must keep every one of its
-        spheres ``margin`` metres clear of the person's; people (the dressing character, a
-        helper) are planned without: they touch cloth and each other as people do. Returns
-        ``None`` for an actor that is not a robot arm.
+        spheres ``margin`` metres clear of the person's. Spheres within ``free_radius`` of
+        ``free_near`` (where the robot's gripper is when the motion is planned) are left
+        out: a gripper holding a sleeve open around the person's arm is where the arm goes
+        by design, and it moves off along the arm from there. People (the dressing
+        character, a helper) are planned without: they touch cloth and each other as
+        people do. Returns ``None`` for an actor that is not a robot arm.
         """
         if getattr(actor.model, "payload_kg", None) is None:
             return None
@@ -161,8 +170,13 @@ class DressingContext:
         for other in self.actors.values():
             if other is actor:
                 continue
-            centers.append(other.tree.sphere_centers(other.fk()))
-            radii.append(other.tree.sphere_radius + margin)
+            c = other.tree.sphere_centers(other.fk())
+            r = other.tree.sphere_radius + margin
+            if free_near is not None:
+                keep = np.linalg.norm(c - free_near, axis=1) - r > free_radius
+                c, r = c[keep], r[keep]
+            centers.append(c)
+            radii.append(r)
         if not centers:
             return None
         return SphereObstacles(np.concatenate(centers), np.concatenate(radii))

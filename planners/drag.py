@@ -83,7 +83,7 @@ class Drag(FollowPath):
             active += spine_joints(a.tree)  # a helper leans in
         from planners.ik import PositionTarget
 
-        obstacles = ctx.obstacles_for(a)  # a robot keeps clear of the person
+        obstacles = ctx.obstacles_for(a, free_near=a.effector_position(eff.name))
         keys = []
         saved = a.q.copy()
         try:

@@ -37,7 +37,7 @@ class Reach(FollowPath):
         active = limb_joints(a.tree, eff.name)
         if a.name != "human" and eff.name.endswith("hand"):
             active += spine_joints(a.tree)
-        obstacles = ctx.obstacles_for(a)  # a robot keeps clear of the person
+        obstacles = ctx.obstacles_for(a, free_near=a.effector_position(eff.name))
         saved = a.q.copy()
         try:
             key = solve_keyframe(

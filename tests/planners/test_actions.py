@@ -246,3 +246,20 @@ def test_a_robot_plans_around_the_person_and_people_plan_without(human):
     np.testing.assert_allclose(obst.radii, human.tree.sphere_radius + 0.02)
     np.testing.assert_allclose(obst.centers, human.tree.sphere_centers(human.tree.fk(person.q)))
     assert ctx.obstacles_for(person) is None
+
+
+def test_a_robot_gripper_may_stay_where_it_holds_the_cloth(human):
+    from robots import get_robot
+
+    person = _actor(human, human.standing())
+    ur = get_robot("ur5e")
+    robot = Actor("assistant", ur.tree, None, np.eye(4), ur.home.copy(), None, 0.0, {}, [], ur)
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
+    )
+    hand = person.effector_position("l_hand")
+    everything = ctx.obstacles_for(robot)
+    near = ctx.obstacles_for(robot, free_near=hand, free_radius=0.15)
+    gaps = np.linalg.norm(everything.centers - hand, axis=1) - everything.radii
+    assert len(near.radii) == int((gaps > 0.15).sum()) < len(everything.radii)
+    assert np.all(np.linalg.norm(near.centers - hand, axis=1) - near.radii > 0.15)
