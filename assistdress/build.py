@@ -149,7 +149,11 @@ def build_models(sc: Scenario) -> Models:
         material = get_material(sc.garment.material or garment.material)
     except KeyError as exc:
         raise _err(sc, "[garment].material", exc.args[0]) from None
-    if a.kind == "robot" and a.start_reach:
+    robot_holds = a.kind == "robot" and (
+        a.start_reach
+        or any(act.type == "grip" and act.get("actor") == "assistant" for act in sc.actions)
+    )
+    if robot_holds:
         mass = garment.area() * material.mass_per_area
         if mass > assistant.payload_kg:
             raise _err(

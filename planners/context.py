@@ -55,6 +55,11 @@ class Actor:
     model: Any = None
     target: np.ndarray | None = None
 
+    @property
+    def is_robot(self) -> bool:
+        """A robot arm (its model has a payload), not a person."""
+        return getattr(self.model, "payload_kg", None) is not None
+
     def command(self, q: np.ndarray) -> None:
         """Ask for pose ``q`` at the end of this control step (clamped to the limits)."""
         self.target = self.tree.clamp(np.asarray(q, dtype=float))
@@ -162,7 +167,7 @@ class DressingContext:
         character, a helper) are planned without: they touch cloth and each other as
         people do. Returns ``None`` for an actor that is not a robot arm.
         """
-        if getattr(actor.model, "payload_kg", None) is None:
+        if not actor.is_robot:
             return None
         from planners.ik import SphereObstacles
 

@@ -3,9 +3,9 @@
 Path nodes are the parent joints of the named segments of the person being dressed,
 offset just off the limb's surface (by the limb's radius plus ``offset_m``, away from
 the torso), so that the begin and end states of each RRT leg are collision-free. Each
-node gives one IK keyframe (with ``from_nearest``, only the nodes still ahead of where
-the dragging hand already is: see :func:`remaining_nodes`) of the dragging arm; RRT with shortcutting and smoothing
-joins them. The dragging actor may be the person (the paper's jacket: the right hand
+node gives one IK keyframe of the dragging arm (with ``from_nearest``, only the nodes
+still ahead of where the dragging hand already is: see :func:`remaining_nodes`); RRT with
+shortcutting and smoothing joins them. The dragging actor may be the person (the paper's jacket: the right hand
 drags the collar up the left arm) or the assistant (a helper or robot pulling the
 sleeve up the person's arm, the robotics form of assisted dressing).
 """
@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.limbs import limb_joints, plan_through, spine_joints
+from planners.limbs import plan_through, reaching_joints
 from planners.traversal import FollowPath, solve_keyframe
 
 
@@ -53,7 +53,7 @@ def remaining_nodes(nodes: list[np.ndarray], start: np.ndarray, reached_m: float
     """
     pts = np.asarray(nodes, dtype=float)
     if len(pts) < 2:
-        return [p for p in pts]
+        return list(pts)
     best, best_seg = np.inf, 0
     for i in range(len(pts) - 1):
         a, b = pts[i], pts[i + 1]
@@ -62,7 +62,7 @@ def remaining_nodes(nodes: list[np.ndarray], start: np.ndarray, reached_m: float
         d = np.linalg.norm(a + t * ab - start)
         if d < best:
             best, best_seg = d, i
-    ahead = [p for p in pts[best_seg + 1 :]]
+    ahead = list(pts[best_seg + 1 :])
     if len(ahead) > 1 and np.linalg.norm(ahead[0] - start) < reached_m:
         ahead = ahead[1:]
     return ahead
@@ -74,16 +74,14 @@ class Drag(FollowPath):
     def plan(self, ctx):
         a = ctx.actor(self.param("actor"))
         eff = a.effector(self.param("effector"))
+        hand = a.effector_position(eff.name)
         nodes = path_nodes(ctx.actor("human"), self.param("along"), float(self.param("offset_m")))
         if self.param("from_nearest"):
-            T = a.fk()
-            nodes = remaining_nodes(nodes, T[eff.link, :3, :3] @ eff.center + T[eff.link, :3, 3])
-        active = limb_joints(a.tree, eff.name)
-        if a.name != "human" and eff.name.endswith("hand"):
-            active += spine_joints(a.tree)  # a helper leans in
+            nodes = remaining_nodes(nodes, hand)
+        active = reaching_joints(a, eff.name)
         from planners.ik import PositionTarget
 
-        obstacles = ctx.obstacles_for(a, free_near=a.effector_position(eff.name))
+        obstacles = ctx.obstacles_for(a, free_near=hand)  # a robot keeps clear of the person
         keys = []
         saved = a.q.copy()
         try:

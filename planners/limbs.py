@@ -32,6 +32,15 @@ def spine_joints(tree) -> list[str]:
     return [n for n in SPINE if n in tree.joint_names]
 
 
+def reaching_joints(actor, effector: str) -> list[str]:
+    """The joints that move ``effector`` of ``actor`` to a point: the limb, plus the spine
+    for a helper's hand (a helper leans in; the dressing person keeps the torso still)."""
+    active = limb_joints(actor.tree, effector)
+    if actor.name != "human" and effector.endswith("hand"):
+        active += spine_joints(actor.tree)
+    return active
+
+
 @dataclass
 class JointPath:
     """Full-pose samples of a feed-forward plan, followed in time by :meth:`at`."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.limbs import limb_joints, plan_through, spine_joints
+from planners.limbs import plan_through, reaching_joints
 from planners.traversal import FollowPath, solve_keyframe
 
 
@@ -32,12 +32,11 @@ class Reach(FollowPath):
 
         a = ctx.actor(self.param("actor"))
         eff = a.effector(self.param("effector"))
+        hand = a.effector_position(eff.name)
         points = ctx.cloth.positions()[ctx.garment.feature(self.param("feature")).vertices]
-        goal = reach_goal(points, a.effector_position(eff.name), float(self.param("offset_m")))
-        active = limb_joints(a.tree, eff.name)
-        if a.name != "human" and eff.name.endswith("hand"):
-            active += spine_joints(a.tree)
-        obstacles = ctx.obstacles_for(a, free_near=a.effector_position(eff.name))
+        goal = reach_goal(points, hand, float(self.param("offset_m")))
+        active = reaching_joints(a, eff.name)
+        obstacles = ctx.obstacles_for(a, free_near=hand)  # a robot keeps clear of the person
         saved = a.q.copy()
         try:
             key = solve_keyframe(

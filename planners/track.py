@@ -85,9 +85,8 @@ class Track(Action):
             clock0, offset, blend, path = self.plans[a.name]
             ref = a.motion.at(clock0 + tau)
             if path is not None and tau < path.duration:
-                a.command(
-                    path.at(tau) + (ref - a.motion.at(clock0))
-                )  # RRT path, riding the reference
+                # the RRT transition, riding on the reference's own change since the start
+                a.command(path.at(tau) + (ref - a.motion.at(clock0)))
             elif path is not None:
                 a.command(ref)
             else:

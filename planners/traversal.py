@@ -26,17 +26,15 @@ class FollowPath(Action):
 
     def start(self, ctx) -> None:
         self.actor, self.path = self.plan(ctx)
-        model = self.actor.model
-        if getattr(model, "payload_kg", None) is not None:  # a robot arm: smooth, slow tool
-            eff = self.actor.effector(self.param("effector") or "tool")
-            tree = self.actor.tree
+        if self.actor.is_robot:  # smooth rest-to-rest moves, a slow tool
+            a, eff = self.actor, self.param("effector")
             self.path, peaks = smooth_rest_to_rest(
                 self.path,
-                tree.max_velocity,
-                model.max_acceleration,
-                model.max_jerk,
-                point_at=lambda q: self.actor.effector_position(eff.name, q),
-                max_point_speed=float(self.param("max_tool_speed_mps") or ROBOT_TOOL_SPEED_MPS),
+                a.tree.max_velocity,
+                a.model.max_acceleration,
+                a.model.max_jerk,
+                point_at=lambda q: a.effector_position(eff, q),
+                max_point_speed=ROBOT_TOOL_SPEED_MPS,
             )
             self.record.details["planned_peaks"] = {k: round(v, 3) for k, v in peaks.items()}
         self.t0 = ctx.time

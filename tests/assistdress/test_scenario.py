@@ -416,3 +416,16 @@ def test_a_robot_is_refused_a_garment_over_its_payload():
         "[motion]", robot, replace("triangles = 300", 'triangles = 300\nmaterial = "cotton"')
     )
     assert build(light).assistant.payload_kg == 0.5
+
+
+def test_a_robot_that_grips_later_is_held_to_its_payload_too():
+    robot = (
+        "[assistant]\nkind = 'robot'\nrobot = 'open-manipulator-x'\n"
+        "position = [-0.55, 0, 1.3]\n[motion]"
+    )
+    grip = '\n[[actions]]\ntype = "grip"\nactor = "assistant"\neffector = "tool"\nfeature = "grip_collar"\n'
+    heavy = replace(
+        "[motion]", robot, replace("triangles = 300", 'triangles = 300\nmaterial = "denim"')
+    )
+    assert_names(error_of(heavy + grip, build), "[garment].material", "open-manipulator-x")
+    assert build(heavy).assistant.payload_kg == 0.5  # holds nothing: no limit to break
