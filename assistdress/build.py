@@ -216,7 +216,8 @@ def _reach_start(
         else:
             active = list(model.tree.joint_names)
     if isinstance(model, Human):
-        active += ["spine_flexion", "spine_twist"]
+        if who != "human":
+            active += ["spine_flexion", "spine_twist"]  # a helper leans in; the person holds still
         pairs = model.collision_pairs
     else:
         pairs = model.tree.collision_pairs(model.home)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.limbs import plan_through, reaching_joints
+from planners.limbs import densify, holding_still, plan_through, reaching_joints
 from planners.traversal import FollowPath, solve_keyframe
 
 
@@ -68,6 +68,22 @@ def remaining_nodes(nodes: list[np.ndarray], start: np.ndarray, reached_m: float
     return ahead
 
 
+# With another hand holding cloth, IK keyframes at most this far apart along the path:
+# the held hand is pinned at keyframes and drifts little between them.
+HOLD_STEP_M = 0.08
+
+
+def held_drift(actor, path, holds) -> float:
+    """Largest distance a held hand strays from its pin along ``path`` (m)."""
+    worst = 0.0
+    for q in path.poses:
+        T = actor.fk(q)
+        for h in holds:
+            p = T[h.link, :3, :3] @ h.point + T[h.link, :3, 3]
+            worst = max(worst, float(np.linalg.norm(p - h.target)))
+    return round(worst, 4)
+
+
 class Drag(FollowPath):
     """``Drag(effector, {B_i})``."""
 
@@ -81,13 +97,19 @@ class Drag(FollowPath):
         active = reaching_joints(a, eff.name)
         from planners.ik import PositionTarget
 
+        still, holds = holding_still(ctx, a, eff.name, active)
+        active = active + still
+        waypoints = densify(nodes, hand, HOLD_STEP_M) if holds else nodes
         obstacles = ctx.obstacles_for(a, free_near=hand)  # a robot keeps clear of the person
         keys = []
         saved = a.q.copy()
         try:
-            for node in nodes:
+            for node in waypoints:
                 q = solve_keyframe(
-                    a, active, [PositionTarget(eff.link, eff.center, node)], obstacles=obstacles
+                    a,
+                    active,
+                    [PositionTarget(eff.link, eff.center, node), *holds],
+                    obstacles=obstacles,
                 )
                 keys.append(q)
                 a.q = q  # warm-start the next keyframe from this one
@@ -98,6 +120,8 @@ class Drag(FollowPath):
         )
         self.record.details = {
             "nodes_ahead": len(nodes),
+            "holding_still": [np.round(h.target, 3).tolist() for h in holds],
+            "held_drift_m": held_drift(a, path, holds),
             "nodes": [np.round(n, 3).tolist() for n in nodes],
             "legs": methods,
         }

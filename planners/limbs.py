@@ -41,6 +41,42 @@ def reaching_joints(actor, effector: str) -> list[str]:
     return active
 
 
+def holding_still(ctx, actor, effector: str, active: list[str]):
+    """Keep ``actor``'s other holding hands where they are while ``effector`` moves.
+
+    A helper's reach uses the spine (:func:`reaching_joints`); leaning moves the other
+    hand too, and a hand that holds cloth would pull the garment with it (measured: a
+    helper's left drag swung the right armhole it held 37 cm down and out, and the
+    person's right hand could not find it). Returns the extra joints (those hands' arms)
+    and one position target per held hand, pinned at its current place. Nothing when the
+    spine is not moving or no other hand holds cloth.
+    """
+    from planners.ik import PositionTarget
+
+    if not any(j in active for j in spine_joints(actor.tree)):
+        return [], []
+    joints, targets = [], []
+    for who, name in ctx.grips:
+        if who != actor.name or name == effector:
+            continue
+        other = actor.effector(name)
+        joints += [j for j in limb_joints(actor.tree, name) if j not in active]
+        targets.append(PositionTarget(other.link, other.center, actor.effector_position(name)))
+    return joints, targets
+
+
+def densify(points: list[np.ndarray], start: np.ndarray, step_m: float) -> list[np.ndarray]:
+    """``points`` with extra points on the polyline from ``start`` so no gap exceeds
+    ``step_m`` (more IK keyframes, so that what keyframes hold also holds between them)."""
+    out, prev = [], np.asarray(start, dtype=float)
+    for p in points:
+        p = np.asarray(p, dtype=float)
+        n = max(1, int(np.ceil(np.linalg.norm(p - prev) / step_m)))
+        out += [prev + (p - prev) * (k / n) for k in range(1, n + 1)]
+        prev = p
+    return out
+
+
 @dataclass
 class JointPath:
     """Full-pose samples of a feed-forward plan, followed in time by :meth:`at`."""

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.limbs import plan_through, reaching_joints
+from planners.limbs import holding_still, plan_through, reaching_joints
 from planners.traversal import FollowPath, solve_keyframe
 
 
@@ -36,11 +36,13 @@ class Reach(FollowPath):
         points = ctx.cloth.positions()[ctx.garment.feature(self.param("feature")).vertices]
         goal = reach_goal(points, hand, float(self.param("offset_m")))
         active = reaching_joints(a, eff.name)
+        still, holds = holding_still(ctx, a, eff.name, active)  # the other hand keeps its hold
+        active = active + still
         obstacles = ctx.obstacles_for(a, free_near=hand)  # a robot keeps clear of the person
         saved = a.q.copy()
         try:
             key = solve_keyframe(
-                a, active, [PositionTarget(eff.link, eff.center, goal)], obstacles=obstacles
+                a, active, [PositionTarget(eff.link, eff.center, goal), *holds], obstacles=obstacles
             )
         finally:
             a.q = saved

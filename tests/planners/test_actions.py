@@ -263,3 +263,59 @@ def test_a_robot_gripper_may_stay_where_it_holds_the_cloth(human):
     gaps = np.linalg.norm(everything.centers - hand, axis=1) - everything.radii
     assert len(near.radii) == int((gaps > 0.15).sum()) < len(everything.radii)
     assert np.all(np.linalg.norm(near.centers - hand, axis=1) - near.radii > 0.15)
+
+
+def _helper(human: Human, x: float) -> Actor:
+    a = _actor(human, human.standing(x, 0.0, 0.0))
+    a.name = "assistant"
+    return a
+
+
+def _drag_spine_and_held_hand(human, holding: bool):
+    from planners.drag import Drag
+
+    person = _actor(human, human.pose({"l_shoulder_abduction": 0.5}, human.standing()))
+    helper = _helper(human, -0.7)
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": helper}, 1 / 60, np.random.default_rng(0)
+    )
+    if holding:
+        ctx.grips[("assistant", "r_hand")] = object()
+    r0 = helper.effector_position("r_hand")
+    drag = Drag(
+        _spec(
+            "drag",
+            actor="assistant",
+            effector="l_hand",
+            along=("l_forearm", "l_upperarm"),
+            offset_m=0.02,
+            duration_s=1.0,
+        )
+    )
+    drag.record = SimpleNamespace(details={})
+    _, path = drag.plan(ctx)
+    spine = [human.tree.index(j) for j in ("spine_flexion", "spine_twist")]
+    lean = np.abs(path.poses[:, spine] - path.poses[0, spine]).max()
+    drift = max(np.linalg.norm(helper.effector_position("r_hand", q) - r0) for q in path.poses)
+    return lean, drift, drag.record.details
+
+
+def test_a_helper_leaning_into_a_drag_keeps_its_other_holding_hand_still(human):
+    lean, drift, details = _drag_spine_and_held_hand(human, holding=True)
+    assert lean > np.radians(5)  # the helper leans in to reach over the shoulder ...
+    assert drift < 0.01  # ... and the hand that holds the other side stays put
+    assert details["held_drift_m"] == pytest.approx(drift, abs=1e-3)
+    # Without a hold the other hand is free to swing with the lean.
+    lean, drift, details = _drag_spine_and_held_hand(human, holding=False)
+    assert lean > np.radians(5) and drift > 0.05
+    assert details["holding_still"] == []
+
+
+def test_densify_splits_long_gaps_and_keeps_the_nodes():
+    from planners.limbs import densify
+
+    nodes = [np.array([0.2, 0.0, 0.0]), np.array([0.2, 0.1, 0.0])]
+    pts = densify(nodes, np.zeros(3), 0.08)
+    gaps = np.linalg.norm(np.diff(np.vstack([np.zeros(3), *pts]), axis=0), axis=1)
+    assert gaps.max() <= 0.08 + 1e-12 and len(pts) == 3 + 2
+    assert np.allclose(pts[2], nodes[0]) and np.allclose(pts[-1], nodes[1])
