@@ -156,6 +156,7 @@ class DressingContext:
         margin: float = ROBOT_CLEARANCE_M,
         free_near: np.ndarray | None = None,
         free_radius: float = 0.15,
+        free_bodies: tuple[str, ...] = (),
     ):
         """The other actors' collision spheres where they are now, as obstacles for a robot.
 
@@ -163,7 +164,10 @@ class DressingContext:
         spheres ``margin`` metres clear of the person's. Spheres within ``free_radius`` of
         ``free_near`` (where the robot's gripper is when the motion is planned) are left
         out: a gripper holding a sleeve open around the person's arm is where the arm goes
-        by design, and it moves off along the arm from there. People (the dressing
+        by design, and it moves off along the arm from there. The spheres of the person's
+        ``free_bodies`` are left out too: a gripper that pulls a sleeve along an arm
+        follows that arm closely by design (the person's other parts, the head first,
+        stay obstacles). People (the dressing
         character, a helper) are planned without: they touch cloth and each other as
         people do. Returns ``None`` for an actor that is not a robot arm.
         """
@@ -177,6 +181,10 @@ class DressingContext:
                 continue
             c = other.tree.sphere_centers(other.fk())
             r = other.tree.sphere_radius + margin
+            if free_bodies and other.name == "human":
+                owner = np.array(other.tree.bodies)[other.tree.sphere_link]
+                keep = ~np.isin(owner, list(free_bodies))
+                c, r = c[keep], r[keep]
             if free_near is not None:
                 keep = np.linalg.norm(c - free_near, axis=1) - r > free_radius
                 c, r = c[keep], r[keep]

@@ -100,7 +100,8 @@ class Drag(FollowPath):
         still, holds = holding_still(ctx, a, eff.name, active)
         active = active + still
         waypoints = densify(nodes, hand, HOLD_STEP_M) if holds else nodes
-        obstacles = ctx.obstacles_for(a, free_near=hand)  # a robot keeps clear of the person
+        # A robot keeps clear of the person, but for the limb it follows.
+        obstacles = ctx.obstacles_for(a, free_near=hand, free_bodies=tuple(self.param("along")))
         keys = []
         saved = a.q.copy()
         try:

@@ -263,6 +263,13 @@ def test_a_robot_gripper_may_stay_where_it_holds_the_cloth(human):
     gaps = np.linalg.norm(everything.centers - hand, axis=1) - everything.radii
     assert len(near.radii) == int((gaps > 0.15).sum()) < len(everything.radii)
     assert np.all(np.linalg.norm(near.centers - hand, axis=1) - near.radii > 0.15)
+    # A drag along the left arm may follow that arm closely; the head stays an obstacle.
+    along = ("l_hand", "l_forearm", "l_upperarm")
+    arm = ctx.obstacles_for(robot, free_bodies=along)
+    owner = np.array(human.tree.bodies)[human.tree.sphere_link]
+    assert len(arm.radii) == int((~np.isin(owner, along)).sum()) < len(everything.radii)
+    head = human.tree.sphere_centers(human.tree.fk(person.q))[owner == "head"]
+    assert all(np.min(np.linalg.norm(arm.centers - c, axis=1)) < 1e-9 for c in head)
 
 
 def _helper(human: Human, x: float) -> Actor:
