@@ -86,6 +86,9 @@ def build_models(sc: Scenario) -> Models:
     human = Human(BodyShape(sc.human.height_m, sc.human.mass_kg))
     q0 = human_start_pose(human, sc.human)
     human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)
+    kf = sc.human_motion.keyframes
+    if kf and kf[0].time_s == 0.0 and (kf[0].joints_deg or kf[0].joints_m):
+        q0 = human_motion.at(0.0)  # a keyframe at time 0 that names joints is the start pose
 
     assistant = assistant_q0 = assistant_base = assistant_motion = None
     a = sc.assistant

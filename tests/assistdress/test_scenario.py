@@ -429,3 +429,22 @@ def test_a_robot_that_grips_later_is_held_to_its_payload_too():
     )
     assert_names(error_of(heavy + grip, build), "[garment].material", "open-manipulator-x")
     assert build(heavy).assistant.payload_kg == 0.5  # holds nothing: no limit to break
+
+
+def test_a_keyframe_at_time_zero_that_names_joints_is_the_start_pose(tmp_path):
+    text = SLICE.read_text()
+    start, end = text.index("[motion]"), text.index("[simulation]")
+    motion = (
+        "[motion]\nkeyframes = [\n"
+        "  { time_s = 0.0, joints_deg = { spine_flexion = 30, l_elbow = 45 } },\n"
+        "  { time_s = 1.0, joints_deg = { l_elbow = 90 } },\n]\n\n"
+    )
+    scenario = tmp_path / "bent.toml"
+    scenario.write_text(text[:start] + motion + text[end:])
+    m = build_models(load_scenario(scenario))
+    tree = m.human.tree
+    assert m.human_q0[tree.index("spine_flexion")] == pytest.approx(np.radians(30))
+    np.testing.assert_allclose(m.human_q0, m.human_motion.at(0.0))
+    # A bare keyframe at time 0 leaves the [human] pose as it is.
+    plain = build_models(load_scenario(SLICE))
+    assert plain.human_q0[tree.index("spine_flexion")] == 0.0
