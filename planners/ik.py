@@ -155,6 +155,26 @@ def stretch_goals(
     return [DirectionGoal(link, _unit(np.subtract(b, a)), d, weight) for link, a, b in segments]
 
 
+def nearest_turn(tree, q: np.ndarray, q_from: np.ndarray) -> np.ndarray:
+    """``q`` with each revolute joint moved by whole turns as close to ``q_from`` as its
+    limits allow: the same pose, reached without spinning a joint round.
+
+    A UR's joints span +-360 deg, so IK may return an angle a full turn away from the
+    current one (measured: a reach that turned the base 350 deg past the person).
+    """
+    q = np.array(q, dtype=float)
+    for k, link in enumerate(tree.links):
+        if link.kind != "revolute" or link.upper - link.lower <= 2 * np.pi:
+            continue
+        turns = np.round((q_from[k] - q[k]) / (2 * np.pi))
+        for n in (turns, turns - np.sign(turns)):  # the nearest, else one less
+            c = q[k] + 2 * np.pi * n
+            if link.lower <= c <= link.upper:
+                q[k] = c
+                break
+    return q
+
+
 def _as_target(t) -> PositionTarget:
     if isinstance(t, PositionTarget):
         return t

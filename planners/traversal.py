@@ -58,7 +58,7 @@ def solve_keyframe(actor, active, targets, exact: bool = True, **kwargs) -> np.n
     Raises:
         RuntimeError: when the targets are missed (``exact``) or no collision-free pose exists.
     """
-    from planners.ik import CollisionFreeIK
+    from planners.ik import CollisionFreeIK, nearest_turn
 
     ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=0.005)
     res = ik.solve(actor.q, active, targets, **kwargs)
@@ -68,4 +68,5 @@ def solve_keyframe(actor, active, targets, exact: bool = True, **kwargs) -> np.n
         raise RuntimeError(
             f"no keyframe pose: {res.message} ({100 * res.position_error:.1f} cm off)"
         )
-    return res.q
+    # The same pose without spinning a joint a full turn (a UR's joints span +-360 deg).
+    return nearest_turn(actor.tree, res.q, actor.q)

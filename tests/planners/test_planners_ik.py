@@ -262,3 +262,32 @@ def test_ur5e_avoids_obstacle_spheres(ur5e):
     c = tree.sphere_centers(tree.fk(res.q))
     gap = np.linalg.norm(c - obst.centers[0], axis=1) - tree.sphere_radius - 0.05
     assert gap.min() >= -1e-4
+
+
+def test_nearest_turn_keeps_the_pose_without_spinning_a_joint_round():
+    from planners.ik import nearest_turn
+    from robots import get_robot
+
+    ur = get_robot("ur5e")
+    tree = ur.tree
+    current = ur.home.copy()
+    current[0] = np.radians(29)
+    q = current.copy()
+    q[0] = np.radians(-321)  # the same base angle, a turn away
+    q[1] = current[1] + 0.3
+    out = nearest_turn(tree, q, current)
+    assert out[0] == pytest.approx(np.radians(39))
+    assert out[1] == q[1]  # an ordinary difference is left alone
+    np.testing.assert_allclose(tree.fk(out)[-1], tree.fk(q)[-1], atol=1e-9)  # same pose
+    # Near a limit the nearest equivalent angle may be out of range: the next one is taken.
+    q[0] = np.radians(-300)
+    current[0] = np.radians(359)
+    out = nearest_turn(tree, q, current)
+    lo, hi = tree.links[0].lower, tree.links[0].upper
+    assert lo <= out[0] <= hi and out[0] == pytest.approx(np.radians(60))
+    # A human's joints span less than a turn: untouched.
+    from humans import Human
+
+    h = Human()
+    qh = h.standing()
+    assert np.array_equal(nearest_turn(h.tree, qh + 0.1, qh), qh + 0.1)
