@@ -219,8 +219,7 @@ def _reach_start(
         else:
             active = list(model.tree.joint_names)
     if isinstance(model, Human):
-        if who != "human":
-            active += ["spine_flexion", "spine_twist"]  # a helper leans in; the person holds still
+        active += ["spine_flexion", "spine_twist"]
         pairs = model.collision_pairs
     else:
         pairs = model.tree.collision_pairs(model.home)
