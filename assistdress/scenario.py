@@ -46,7 +46,6 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "offset_m": ((int, float), False, 0.06),
         "duration_s": ((int, float), False, 2.0),
         "from_nearest": (bool, False, False),
-        "hold_others": (bool, False, True),
     },
     "reach": {
         "actor": (str, False, "human"),

@@ -97,9 +97,7 @@ class Drag(FollowPath):
         active = reaching_joints(a, eff.name)
         from planners.ik import PositionTarget
 
-        still, holds = (
-            holding_still(ctx, a, eff.name, active) if self.param("hold_others", True) else ([], [])
-        )
+        still, holds = holding_still(ctx, a, eff.name, active)
         active = active + still
         waypoints = densify(nodes, hand, HOLD_STEP_M) if holds else nodes
         # A robot keeps clear of the person, but for the limb it follows.

@@ -120,23 +120,22 @@ def test_drag_path_nodes_lie_just_off_the_limb_surface(human):
         assert node[2] >= T[human.tree.index(joint), 2, 3]  # over the top, not underneath
 
 
-def test_a_failed_drag_plan_leaves_the_actor_where_it_was(human):
+def _drag(actor: str, effector: str, along: tuple[str, ...], offset_m: float):
     from planners.drag import Drag
 
+    return Drag(
+        _spec(
+            "drag", actor=actor, effector=effector, along=along, offset_m=offset_m, duration_s=1.0
+        )
+    )
+
+
+def test_a_failed_drag_plan_leaves_the_actor_where_it_was(human):
     q = human.standing()
     actor = _actor(human, q)
     ctx = _ctx(actor)
     # The right hand reaches its own hip, then cannot reach down to the left ankle.
-    drag = Drag(
-        _spec(
-            "drag",
-            actor="human",
-            effector="r_hand",
-            along=("r_thigh", "l_foot"),
-            offset_m=0.05,
-            duration_s=1.0,
-        )
-    )
+    drag = _drag("human", "r_hand", ("r_thigh", "l_foot"), 0.05)
     with pytest.raises(RuntimeError, match="keyframe"):
         drag.start(ctx)
     np.testing.assert_array_equal(actor.q, q)
@@ -279,8 +278,6 @@ def _helper(human: Human, x: float) -> Actor:
 
 
 def _drag_spine_and_held_hand(human, holding: bool):
-    from planners.drag import Drag
-
     person = _actor(human, human.pose({"l_shoulder_abduction": 0.5}, human.standing()))
     helper = _helper(human, -0.7)
     ctx = DressingContext(
@@ -289,16 +286,7 @@ def _drag_spine_and_held_hand(human, holding: bool):
     if holding:
         ctx.grips[("assistant", "r_hand")] = object()
     r0 = helper.effector_position("r_hand")
-    drag = Drag(
-        _spec(
-            "drag",
-            actor="assistant",
-            effector="l_hand",
-            along=("l_forearm", "l_upperarm"),
-            offset_m=0.02,
-            duration_s=1.0,
-        )
-    )
+    drag = _drag("assistant", "l_hand", ("l_forearm", "l_upperarm"), 0.02)
     drag.record = SimpleNamespace(details={})
     _, path = drag.plan(ctx)
     spine = [human.tree.index(j) for j in ("spine_flexion", "spine_twist")]
