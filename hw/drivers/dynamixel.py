@@ -32,6 +32,7 @@ STATE_BLOCK = (ADDR_REALTIME_TICK, 16)  # tick(2) moving(1) status(1) pwm(2) cur
 ERROR_BLOCK = (ADDR_HARDWARE_ERROR, ADDR_BUS_WATCHDOG - ADDR_HARDWARE_ERROR + 1)
 WATCHDOG_EXPIRED = 0xFF
 POSITION_MODE = 3
+SETUP_TRIES = 3  # a setup write whose status packet is lost is sent again, up to 3 times
 TICKS_PER_REV = 4096
 CENTER_TICKS = 2048
 VELOCITY_UNIT_RPM = 0.229
@@ -179,12 +180,24 @@ class DynamixelDriver(ArmDriver):
         if err & 0x7F:
             raise DriverError(f"servo {dxl_id}: {what}: {self._packet.getRxPacketError(err)}")
 
-    def _write1(self, dxl_id: int, addr: int, value: int, what: str) -> None:
-        comm, err = self._packet.write1ByteTxRx(self._port, dxl_id, addr, value)
-        self._check(what, dxl_id, comm, err)
+    def _write1(self, dxl_id: int, addr: int, value: int, what: str, tries: int = 1) -> None:
+        self._write(self._packet.write1ByteTxRx, dxl_id, addr, value, what, tries)
 
-    def _write4(self, dxl_id: int, addr: int, value: int, what: str) -> None:
-        comm, err = self._packet.write4ByteTxRx(self._port, dxl_id, addr, value)
+    def _write4(self, dxl_id: int, addr: int, value: int, what: str, tries: int = 1) -> None:
+        self._write(self._packet.write4ByteTxRx, dxl_id, addr, value, what, tries)
+
+    def _write(self, send, dxl_id: int, addr: int, value: int, what: str, tries: int) -> None:
+        """One register write; a lost status packet is retried up to ``tries`` times in all.
+
+        Setup writes are idempotent, so a reply lost to a glitch (or to a loaded host that
+        read the port late) is worth a second try; a servo that answers with an error is not.
+        """
+        from dynamixel_sdk import COMM_RX_TIMEOUT
+
+        for attempt in range(tries):
+            comm, err = send(self._port, dxl_id, addr, value)
+            if comm != COMM_RX_TIMEOUT or attempt == tries - 1:
+                break
         self._check(what, dxl_id, comm, err)
 
     # -- ArmDriver ---------------------------------------------------------------------
@@ -227,20 +240,22 @@ class DynamixelDriver(ArmDriver):
                     time.sleep(0.01)
             for k, j in enumerate(self.joints):
                 dxl = j.servo_id
-                self._write1(dxl, ADDR_TORQUE_ENABLE, 0, "torque off")
-                self._write1(dxl, ADDR_OPERATING_MODE, POSITION_MODE, "operating mode")
-                self._write1(dxl, ADDR_BUS_WATCHDOG, 0, "clear bus watchdog")
+                self._write1(dxl, ADDR_TORQUE_ENABLE, 0, "torque off", SETUP_TRIES)
+                self._write1(dxl, ADDR_OPERATING_MODE, POSITION_MODE, "operating mode", SETUP_TRIES)
+                self._write1(dxl, ADDR_BUS_WATCHDOG, 0, "clear bus watchdog", SETUP_TRIES)
                 self._write4(
                     dxl,
                     ADDR_PROFILE_VELOCITY,
                     j.velocity_units(self.max_velocity[k]),
                     "profile velocity",
+                    SETUP_TRIES,
                 )
                 self._write4(
                     dxl,
                     ADDR_PROFILE_ACCELERATION,
                     j.acceleration_units(self.max_acceleration[k]),
                     "profile acceleration",
+                    SETUP_TRIES,
                 )
             self._sync_write = GroupSyncWrite(port, self._packet, ADDR_GOAL_POSITION, 4)
             self._sync_read = GroupSyncRead(port, self._packet, *STATE_BLOCK)
@@ -253,7 +268,7 @@ class DynamixelDriver(ArmDriver):
             if errors:
                 raise DriverError("not enabling torque: " + "; ".join(errors))
             for j in self.joints:
-                self._write1(j.servo_id, ADDR_TORQUE_ENABLE, 1, "torque on")
+                self._write1(j.servo_id, ADDR_TORQUE_ENABLE, 1, "torque on", SETUP_TRIES)
         except BaseException:
             port.closePort()
             self._port = None

@@ -93,6 +93,7 @@ class EmulatedServo:
     last_contact: float = field(default_factory=time.monotonic)
     watchdog_tripped: bool = False
     faults: set[str] = field(default_factory=set)
+    drop_replies: int = 0  # write replies still to lose (a transient glitch)
     goal_writes: list[tuple[float, int]] = field(default_factory=list)
 
     def __post_init__(self) -> None:
@@ -222,6 +223,11 @@ class DynamixelChain:
                 s.table[TORQUE_ENABLE] = 0  # shutdown: the servo disables its torque
             else:
                 s.faults.add(fault)
+
+    def drop_replies(self, dxl_id: int, count: int = 1) -> None:
+        """Lose the status packets of one servo's next ``count`` writes (a glitch, not a fault)."""
+        with self._lock:
+            self.servos[dxl_id].drop_replies += int(count)
 
     def clear_faults(self, dxl_id: int) -> None:
         with self._lock:
@@ -358,6 +364,9 @@ class DynamixelChain:
         if ins == dp.WRITE and len(p) >= 2:
             addr = struct.unpack_from("<H", p)[0]
             err = self._write(s, addr, p[2:], now)
+            if s.drop_replies > 0:  # the write took effect; its status packet is lost
+                s.drop_replies -= 1
+                return None
             return self._status(s, err)
         if ins == dp.REBOOT:
             reply = self._status(s, 0)

@@ -5,9 +5,9 @@ from __future__ import annotations
 import time
 
 import pytest
-from hw_helpers import later, smooth_move
+from hw_helpers import later, once_then, smooth_move
 
-from hw.drivers.base import ConnectTimeout
+from hw.drivers.base import ConnectTimeout, DriverError
 from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
 from hw.emulators.dynamixel_chain import BUS_WATCHDOG, DynamixelChain
 from hw.monitor import RunMonitor
@@ -78,7 +78,10 @@ def test_plays_to_completion_with_small_tracking_error(chain, omx):
 def test_injected_servo_fault_stops_within_bounded_time(chain, omx, fault, kind):
     d = _driver(chain, omx)
     try:
-        trigger = later(0.5, lambda: chain.inject(13, fault))
+        # Inject once goal positions stream, not during the driver's setup writes.
+        trigger = once_then(
+            lambda: chain.goal_writes_after(0.0) > 0, 0.3, lambda: chain.inject(13, fault)
+        )
         report = _play(d, omx)
         time.sleep(0.2)  # let the emulator drain the pty
         after_trip = chain.goal_writes_after(report.stop_reason.host_time_s)
@@ -148,3 +151,21 @@ def test_reboot_clears_overload(chain, omx):
         assert comm == COMM_SUCCESS and value == 0 and err == 0
     finally:
         port.closePort()
+
+
+def test_connect_retries_a_setup_write_whose_reply_was_lost(chain, omx):
+    # A lost status packet (bus glitch, or a loaded host that read the port late) is
+    # retried; the servo still ends configured and the run plays.
+    chain.drop_replies(omx.servo_ids[0], 2)
+    d = _driver(chain, omx)
+    try:
+        report = _play(d, omx, duration_s=0.5)
+    finally:
+        d.close()
+    assert report.completed, report.stop_reason
+
+
+def test_connect_gives_up_on_a_servo_that_keeps_losing_replies(chain, omx):
+    chain.drop_replies(omx.servo_ids[0], 1000)
+    with pytest.raises(DriverError, match=f"servo {omx.servo_ids[0]}: torque off"):
+        _driver(chain, omx)
