@@ -18,7 +18,7 @@ from robots import get_robot
 from robots.kinematics import rot_axis, transform
 from sim.garment import Garment, load_garment
 from sim.garments import GarmentSizing, make_garment
-from sim.materials import Material, get_material
+from sim.materials import GripYield, Material, get_material
 
 Z = np.array([0.0, 0.0, 1.0])
 
@@ -385,7 +385,9 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         cx, cy = x + 0.12 * np.cos(yaw), y + 0.12 * np.sin(yaw)
         world.add_box("stool", (0.16, 0.16, top / 2), (cx, cy, top / 2))
     world.add_floor()
-    cloth = world.add_cloth(models.garment, models.material)
+    cloth = world.add_cloth(
+        models.garment, models.material, GripYield(force_factor=sc.sim.grip_slip_weights)
+    )
     for name in sc.garment.pinned:
         cloth.grip(models.garment.feature(name).vertices, None)
     return DressingContext(

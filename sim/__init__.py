@@ -6,7 +6,7 @@
 
 from sim.garment import Feature, FeatureError, Garment, MeshError, load_garment, save_garment
 from sim.garments import GARMENT_KINDS, GarmentSizing, make_garment
-from sim.materials import MATERIALS, Material, get_material
+from sim.materials import MATERIALS, GripYield, Material, get_material
 
 __all__ = [
     "GARMENT_KINDS",
@@ -14,6 +14,7 @@ __all__ = [
     "Feature",
     "FeatureError",
     "Garment",
+    "GripYield",
     "GarmentSizing",
     "Material",
     "MeshError",

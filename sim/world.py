@@ -17,7 +17,7 @@ import pybullet as pb
 
 from sim.contact import capsule_penetration
 from sim.garment import Garment, obj_text, validate_mesh
-from sim.materials import Material
+from sim.materials import GripYield, Material
 
 
 class SimulationBlowUp(RuntimeError):
@@ -137,6 +137,10 @@ class Grip:
     world moves onto the link's pose (with its velocity) before every step. Anchoring to
     the link itself lets the cloth's contact with that link fight the anchors (the
     gripped vertices sit inside the hand), and the simulation blows up.
+
+    With a yield limit (:class:`GripYield`) the proxy sits at the link's pose plus
+    ``slip``, a world translation that grows while the cloth pulls harder than
+    ``max_force`` (N); ``max_pull`` is the largest pull seen.
     """
 
     def __init__(
@@ -146,19 +150,53 @@ class Grip:
         link: int,
         uids: list[int],
         proxy: int | None,
+        springs: np.ndarray | None = None,
+        rest: np.ndarray | None = None,
+        max_force: float = 0.0,
     ):
         self.vertices = vertices
         self.body = body
         self.link = link
         self.uids = uids
         self.proxy = proxy
+        self.springs = springs if springs is not None else np.zeros((0, 2), dtype=int)
+        self.rest = rest if rest is not None else np.zeros(0)
+        self.max_force = max_force
+        self.slip = np.zeros(3)
+        self.max_pull = 0.0
+
+    @property
+    def yields(self) -> bool:
+        return self.proxy is not None and self.max_force > 0 and len(self.springs) > 0
+
+    def pull(self, positions: np.ndarray, stiffness: float) -> np.ndarray:
+        """Elastic force (N, world) the free cloth exerts on the held patch."""
+        if not len(self.springs):
+            return np.zeros(3)
+        d = positions[self.springs[:, 1]] - positions[self.springs[:, 0]]
+        length = np.maximum(np.linalg.norm(d, axis=1), 1e-12)
+        stretch = np.maximum(0.0, length - self.rest)
+        return stiffness * (stretch / length) @ d
 
 
 class Cloth:
     """A garment loaded as a mass-spring soft body."""
 
-    def __init__(self, world: World, uid: int, garment: Garment, material: Material, mass: float):
+    def __init__(
+        self,
+        world: World,
+        uid: int,
+        garment: Garment,
+        material: Material,
+        mass: float,
+        grip_yield: GripYield | None = None,
+    ):
         self._world = world
+        self.grip_yield = grip_yield or GripYield()
+        self._edges = garment.edges()
+        self._rest = np.linalg.norm(
+            garment.vertices[self._edges[:, 1]] - garment.vertices[self._edges[:, 0]], axis=1
+        )
         self.uid = uid
         self.garment = garment
         self.material = material
@@ -197,7 +235,23 @@ class Cloth:
             pb.createSoftBodyAnchor(self.uid, int(v), target, -1, physicsClientId=c)
             for v in np.asarray(vertices, dtype=int)
         ]
-        g = Grip(np.asarray(vertices, dtype=int), body, link, uids, proxy)
+        held = np.zeros(self.n_vertices, dtype=bool)
+        held[np.asarray(vertices, dtype=int)] = True
+        cross = held[self._edges[:, 0]] != held[self._edges[:, 1]]
+        springs = self._edges[cross].copy()
+        flip = ~held[springs[:, 0]]
+        springs[flip] = springs[flip][:, ::-1]  # (held, free)
+        max_force = self.grip_yield.force_factor * self.mass * 9.81
+        g = Grip(
+            np.asarray(vertices, dtype=int),
+            body,
+            link,
+            uids,
+            proxy,
+            springs=springs,
+            rest=self._rest[cross],
+            max_force=max_force,
+        )
         self.grips.append(g)
         return g
 
@@ -211,14 +265,45 @@ class Cloth:
         self.grips.remove(grip)
 
     def move_grips(self) -> None:
-        """Put every grip proxy on its link's current pose and velocity."""
+        """Put every grip proxy on its link's current pose and velocity (plus its slip)."""
         c = self._world.client
+        dt = self._world.time_step
+        positions = None
         for g in self.grips:
             if g.proxy is None:
                 continue
             pos, orn, lin, ang = g.body.link_state(g.link)
-            pb.resetBasePositionAndOrientation(g.proxy, pos, orn, physicsClientId=c)
-            pb.resetBaseVelocity(g.proxy, lin, ang, physicsClientId=c)
+            slip_velocity = np.zeros(3)
+            if g.yields:
+                if positions is None:
+                    positions = self.positions()
+                slip_velocity = self._slip(g, positions, dt) / dt
+            # The anchors follow the proxy's velocity as well as its pose: a slip moves both.
+            pb.resetBasePositionAndOrientation(
+                g.proxy, np.asarray(pos) + g.slip, orn, physicsClientId=c
+            )
+            pb.resetBaseVelocity(g.proxy, np.asarray(lin) + slip_velocity, ang, physicsClientId=c)
+
+    def _slip(self, g: Grip, positions: np.ndarray, dt: float) -> np.ndarray:
+        """Slide the held patch toward cloth that pulls harder than the limit; the slide."""
+        k = self.material.stretch_stiffness
+        f = g.pull(positions, k)
+        pull = float(np.linalg.norm(f))
+        g.max_pull = max(g.max_pull, pull)
+        if pull <= g.max_force:
+            size = float(np.linalg.norm(g.slip))
+            if pull > 0.5 * g.max_force or size == 0.0:
+                return np.zeros(3)
+            # Slack: the hand takes the slipped cloth back in, slowly.
+            move = -g.slip * min(1.0, self.grip_yield.reel_speed * dt / size)
+            g.slip = g.slip + move
+            return move
+        # Moving the patch by s along the pull shortens the springs by about s each.
+        step = self.grip_yield.gain * (pull - g.max_force) / (k * len(g.springs))
+        step = min(step, self.grip_yield.max_speed * dt)
+        move = step * f / pull
+        g.slip = g.slip + move
+        return move
 
 
 class World:
@@ -320,8 +405,13 @@ class World:
     def add_floor(self) -> int:
         return self.add_box("floor", (3.0, 3.0, 0.01), (0.0, 0.0, -0.01), (0.85, 0.85, 0.85, 1.0))
 
-    def add_cloth(self, garment: Garment, material: Material) -> Cloth:
-        """Load ``garment`` (already placed in the world) as a mass-spring soft body."""
+    def add_cloth(
+        self, garment: Garment, material: Material, grip_yield: GripYield | None = None
+    ) -> Cloth:
+        """Load ``garment`` (already placed in the world) as a mass-spring soft body.
+
+        ``grip_yield``: how its grips let cloth slip (default :class:`GripYield`).
+        """
         if self.cloth is not None:
             raise ValueError("this world already holds a garment")
         validate_mesh(garment.vertices, garment.faces, source=f"garment {garment.name!r}")
@@ -353,7 +443,7 @@ class World:
             activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
             physicsClientId=self.client,
         )
-        self.cloth = Cloth(self, uid, garment, material, mass)
+        self.cloth = Cloth(self, uid, garment, material, mass, grip_yield)
         got = self.cloth.positions()
         if got.shape != garment.vertices.shape or np.abs(got - garment.vertices).max() > 1e-4:
             raise RuntimeError("PyBullet reordered the garment's vertices; features would be wrong")

@@ -314,3 +314,63 @@ def test_unwelded_garment_is_refused_before_pybullet(robe, material):
         )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     assert "garment 'cut_robe'" in proc.stdout and "not welded" in proc.stdout
+
+
+HAND_URDF = """<robot name="hand"><link name="base"/><link name="hand">
+<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/>
+</inertial></link><joint name="z" type="prismatic"><parent link="base"/><child link="hand"/>
+<axis xyz="0 0 1"/><limit lower="-2" upper="2" effort="1" velocity="10"/></joint></robot>"""
+
+
+def held_sheet(n=13, size=0.3, z=1.0):
+    """A square denim sheet and its 9 middle vertices (the held patch)."""
+    from sim.garment import Feature
+
+    xs, ys = np.meshgrid(np.linspace(-size / 2, size / 2, n), np.linspace(-size / 2, size / 2, n))
+    v = np.stack([xs.ravel(), ys.ravel(), np.full(n * n, z)], axis=1)
+    f = []
+    for j in range(n - 1):
+        for i in range(n - 1):
+            a, b, c, d = j * n + i, j * n + i + 1, (j + 1) * n + i + 1, (j + 1) * n + i
+            f += [(a, b, c), (a, c, d)]
+    mid = n // 2
+    held = np.array([(mid + dj) * n + mid + di for dj in (-1, 0, 1) for di in (-1, 0, 1)])
+    feats = {"grip": Feature("grip", "patch", held)}
+    return Garment("sheet", v, np.array(f), feats, {}, "denim"), held
+
+
+@pytest.mark.parametrize("force_factor", [0.0, 3.0])
+def test_a_yielding_grip_lets_a_bar_stop_the_held_cloth(force_factor):
+    # A hand lowers a held sheet 0.2 m onto a bar 8 cm below it, then lifts it 0.5 m.
+    # Hard anchors (factor 0) pull the held cloth through the bar; a grip that slips
+    # once the cloth pulls with 3 sheet weights leaves it on the bar and still lifts it.
+    from sim.materials import GripYield
+    from sim.world import World
+
+    sheet, held = held_sheet()
+    dt = 1 / 600
+    bar_bottom = 0.905
+    with World(time_step=dt) as w:
+        hand = w.add_kinematic("hand", HAND_URDF, [], base_position=(0, 0, 1.0))
+        hand.set_state(np.zeros(1))
+        w.add_box("bar", (0.3, 0.015, 0.015), (0.0, 0.0, bar_bottom + 0.015))
+        cloth = w.add_cloth(sheet, get_material("denim"), GripYield(force_factor=force_factor))
+        grip = cloth.grip(held, hand, 0)
+        n = int(round(1.0 / dt))
+        lowest = np.inf
+        for k in range(1, n + 1):
+            hand.set_state(np.array([-0.2 * k * dt]), np.array([-0.2]))
+            w.step()
+            lowest = min(lowest, cloth.positions()[held, 2].mean())
+        before = cloth.positions()
+        for k in range(1, n + 1):
+            hand.set_state(np.array([-0.2 + 0.5 * k * dt]), np.array([0.5]))
+            w.step()
+        lift = cloth.positions()[:, 2] - before[:, 2]
+    assert lift.mean() > 0.35  # the sheet came up with the hand either way
+    if force_factor == 0.0:
+        assert lowest < bar_bottom - 0.05  # pulled through the bar
+        assert grip.max_pull == 0.0 and not grip.slip.any()
+    else:
+        assert lowest > bar_bottom  # stopped on the bar
+        assert grip.max_pull > grip.max_force > 0.0
