@@ -228,7 +228,7 @@ class SimSpec:
     camera_pitch_deg: float = -12.0
     camera_distance_m: float = 2.8
     camera_target: tuple[float, float, float] = (0.0, 0.0, 1.05)
-    grip_slip_weights: float = 3.0  # a grip slips under this pull (garment weights); 0: never
+    grip_slip_weights: float = 0.0  # a grip slips past this pull (garment weights); 0: never
 
 
 @dataclass(frozen=True)
@@ -432,7 +432,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         camera_pitch_deg=s.number("camera_pitch_deg", -12.0, -89, 89),
         camera_distance_m=s.number("camera_distance_m", 2.8, 0.3, 20),
         camera_target=s.vector("camera_target", 3, [0.0, 0.0, 1.05]),
-        grip_slip_weights=s.number("grip_slip_weights", 3.0, 0, 1000),
+        grip_slip_weights=s.number("grip_slip_weights", 0.0, 0, 1000),
     )
     s.done()
 

@@ -14,10 +14,11 @@ class Release(Action):
         if grip is None:
             return self.finish(ctx, "failed", f"{key[0]}.{key[1]} holds nothing to release")
         ctx.cloth.release(grip)
-        self.record.details = {
-            "vertices": int(len(grip.vertices)),
-            "slip_m": round(float((grip.slip**2).sum() ** 0.5), 4),
-            "max_pull_n": round(float(grip.max_pull), 3),
-            "pull_limit_n": round(float(grip.max_force), 3),
-        }
+        self.record.details = {"vertices": int(len(grip.vertices))}
+        if grip.yields:  # how far the cloth slid through the hand, and the hardest pull
+            self.record.details.update(
+                slip_m=round(float((grip.slip**2).sum() ** 0.5), 4),
+                max_pull_n=round(float(grip.max_pull), 3),
+                pull_limit_n=round(float(grip.max_force), 3),
+            )
         return self.finish(ctx)

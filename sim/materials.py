@@ -53,13 +53,16 @@ class GripYield:
     """How a grip lets go of cloth that the bodies hold back (one place for its numbers).
 
     PyBullet's soft-body anchors are hard constraints: they override contact, so cloth
-    held by a moving hand is pulled straight through a body in its way (issue 4's 2k
-    robe: the held robe went through the person's arm). A yielding grip measures the
-    pull of the cloth on the held patch (the elastic force of the springs from held to
-    free vertices) every step; while the pull is over ``force_factor`` times the
-    garment's weight, the held patch slips in the direction of the pull, no faster than
-    ``max_speed``, as cloth slides through fingers. While the pull is under half the
-    limit, the hand takes the slipped cloth back in at ``reel_speed``.
+    held by a moving hand is pulled straight through a body in its way. A yielding grip
+    measures the pull of the cloth on the held patch (the elastic force of the springs
+    from held to free vertices) every step; while the pull is over ``force_factor``
+    times the garment's weight, the held patch slips in the direction of the pull, no
+    faster than ``max_speed``, as cloth slides through fingers. While the pull is under
+    half the limit, the hand takes the slipped cloth back in at ``reel_speed``.
+
+    Off by default (``force_factor`` 0: hard grips): in the robe queue it did not dress
+    the 2k robe and it cost the 300-triangle robe its left sleeve
+    (``docs/soft-grip-experiment.md``).
 
     Attributes:
         force_factor: pull that starts a slip, in garment weights (0: never slip).
@@ -68,7 +71,7 @@ class GripYield:
         reel_speed: how fast a slack grip takes slipped cloth back (m/s).
     """
 
-    force_factor: float = 3.0
+    force_factor: float = 0.0
     max_speed: float = 0.5
     gain: float = 0.5
     reel_speed: float = 0.05
