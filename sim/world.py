@@ -150,17 +150,17 @@ class Grip:
         link: int,
         uids: list[int],
         proxy: int | None,
-        springs: np.ndarray | None = None,
-        rest: np.ndarray | None = None,
-        max_force: float = 0.0,
+        springs: np.ndarray,
+        rest: np.ndarray,
+        max_force: float,
     ):
         self.vertices = vertices
         self.body = body
         self.link = link
         self.uids = uids
         self.proxy = proxy
-        self.springs = springs if springs is not None else np.zeros((0, 2), dtype=int)
-        self.rest = rest if rest is not None else np.zeros(0)
+        self.springs = springs  # (held, free) vertex pairs of the springs leaving the patch
+        self.rest = rest
         self.max_force = max_force
         self.slip = np.zeros(3)
         self.max_pull = 0.0
@@ -171,8 +171,6 @@ class Grip:
 
     def pull(self, positions: np.ndarray, stiffness: float) -> np.ndarray:
         """Elastic force (N, world) the free cloth exerts on the held patch."""
-        if not len(self.springs):
-            return np.zeros(3)
         d = positions[self.springs[:, 1]] - positions[self.springs[:, 0]]
         length = np.maximum(np.linalg.norm(d, axis=1), 1e-12)
         stretch = np.maximum(0.0, length - self.rest)
@@ -241,7 +239,7 @@ class Cloth:
         springs = self._edges[cross].copy()
         flip = ~held[springs[:, 0]]
         springs[flip] = springs[flip][:, ::-1]  # (held, free)
-        max_force = self.grip_yield.force_factor * self.mass * 9.81
+        max_force = self.grip_yield.force_factor * self.mass * self._world.gravity
         g = Grip(
             np.asarray(vertices, dtype=int),
             body,
@@ -334,6 +332,7 @@ class World:
             raise RuntimeError("could not start a PyBullet client")
         pb.resetSimulation(pb.RESET_USE_DEFORMABLE_WORLD, physicsClientId=self.client)
         pb.setGravity(*gravity, physicsClientId=self.client)
+        self.gravity = float(np.linalg.norm(gravity))  # m/s^2
         pb.setTimeStep(time_step, physicsClientId=self.client)
         self.time_step = time_step
         self.time = 0.0

@@ -10,16 +10,7 @@ import numpy as np
 
 def later(delay_s: float, fn) -> threading.Thread:
     """Run ``fn`` after ``delay_s`` in a daemon thread; the thread records the time it fired."""
-
-    def run() -> None:
-        time.sleep(delay_s)
-        th.fired_at = time.monotonic()
-        fn()
-
-    th = threading.Thread(target=run, daemon=True)
-    th.fired_at = None
-    th.start()
-    return th
+    return once_then(lambda: True, delay_s, fn)
 
 
 def once_then(condition, delay_s: float, fn, timeout_s: float = 10.0) -> threading.Thread:
