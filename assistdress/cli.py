@@ -10,8 +10,10 @@ assistdress hw dry-run|play ...    see ``assistdress hw --help``
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
+import signal
 import sys
 from pathlib import Path
 
@@ -98,6 +100,25 @@ def _scenario(args):
     return sc
 
 
+@contextlib.contextmanager
+def _terminate_as_interrupt():
+    """SIGTERM (a batch scheduler's or ``timeout``'s stop) ends a run as Ctrl-C does: the
+    runner writes everything recorded so far, with status ``interrupted``."""
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt("terminated (SIGTERM)")
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def cmd_run(args) -> int:
     from assistdress.report import summary_table
     from assistdress.runner import run_scenario
@@ -107,14 +128,15 @@ def cmd_run(args) -> int:
         f"assistdress: running {sc.name} ({sc.garment.kind or sc.garment.file}, {sc.garment.triangles} triangles)",
         file=sys.stderr,
     )
-    res = run_scenario(
-        sc,
-        out_root=args.out,
-        gui=args.gui,
-        video=False if args.no_video else None,
-        quiet=args.quiet,
-        max_sim_s=args.max_sim_s,
-    )
+    with _terminate_as_interrupt():
+        res = run_scenario(
+            sc,
+            out_root=args.out,
+            gui=args.gui,
+            video=False if args.no_video else None,
+            quiet=args.quiet,
+            max_sim_s=args.max_sim_s,
+        )
     print(summary_table(res.metrics))
     print(f"run folder: {res.folder}")
     if res.metrics["status"] not in ("ok", "stopped"):

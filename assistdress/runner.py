@@ -269,9 +269,10 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
         if records and records[-1].status == "running":
             records[-1].end_time = ctx.time if ctx else 0.0
             records[-1].status, records[-1].reason = "failed", "simulation blew up"
-    except KeyboardInterrupt:
-        status, reason = "interrupted", "interrupted by the user"
-        log.error("interrupted")
+    except KeyboardInterrupt as exc:
+        status = "interrupted"
+        reason = f"interrupted: {exc.args[0]}" if exc.args else "interrupted by the user"
+        log.error(reason)
     finally:
         if progress:
             progress.update(ctx.time if ctx else 0.0, status, world.steps, force=True)

@@ -193,3 +193,41 @@ def test_cli_check(tmp_path, capsys):
     bad.write_text("[scenario\n")
     assert main(["check", str(bad)]) == 2
     assert "broken.toml: not valid TOML" in capsys.readouterr().err
+
+
+def test_a_terminated_run_still_writes_its_folder(tmp_path):
+    # SIGTERM (from a scheduler or `timeout`) ends a run like Ctrl-C: what was recorded is
+    # written, with the reason, and the command exits non-zero.
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    root = Path(__file__).resolve().parents[2]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "assistdress.cli", "run", str(SLICE), "--triangles", "300"]
+        + ["--no-video", "--quiet", "--out", str(tmp_path)],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    try:
+        deadline = time.monotonic() + 120
+        logs: list[Path] = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            logs = list(tmp_path.glob("*/run.log"))
+            if logs and "start action 2" in logs[0].read_text():
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, proc.stdout.read().decode()
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, out.decode()
+    m = json.loads((logs[0].parent / "metrics.json").read_text())
+    assert m["status"] == "interrupted" and "SIGTERM" in m["reason"], m["reason"]
+    assert m["steps"] > 0 and (logs[0].parent / "cloth.npz").exists()
