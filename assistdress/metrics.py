@@ -128,6 +128,41 @@ def loop_near(loop_points: np.ndarray, target: np.ndarray) -> float:
     return float(np.linalg.norm(loop_points.mean(axis=0) - target))
 
 
+# The waistband is "at the waist" when it encircles the trunk with its centroid no more
+# than this far below the lumbar joint (a pair of shorts sits 5 cm above it as cut).
+WAIST_TOLERANCE_M = 0.08
+
+
+def waistband_fit(
+    loop_points: np.ndarray, hip_center: np.ndarray, waist: np.ndarray, neck: np.ndarray
+) -> dict:
+    """Where a waistband loop sits on the trunk.
+
+    The trunk axis runs from ``hip_center`` (between the hip joints) to ``neck``; the loop
+    encircles the trunk when that segment passes through the loop's best-fit polygon
+    (the Align success test). ``height_above_waist_m`` is the loop centroid's signed
+    distance above the lumbar joint ``waist`` along the axis.
+
+    Example:
+        >>> t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        >>> loop = np.stack([0.15 * np.cos(t), 0.2 * np.sin(t), np.full(16, 1.1)], axis=1)
+        >>> fit = waistband_fit(loop, [0, 0, 0.93], [0, 0, 1.05], [0, 0, 1.5])
+        >>> fit["around_trunk"], fit["height_above_waist_m"], fit["at_waist"]
+        (True, 0.05, True)
+    """
+    from planners.geometry import segment_crosses_loop
+
+    hip_center, waist, neck = (np.asarray(v, dtype=float) for v in (hip_center, waist, neck))
+    axis = (neck - hip_center) / max(np.linalg.norm(neck - hip_center), 1e-12)
+    around = bool(segment_crosses_loop(hip_center, neck, np.asarray(loop_points, dtype=float)))
+    height = float((np.asarray(loop_points, dtype=float).mean(axis=0) - waist) @ axis)
+    return {
+        "around_trunk": around,
+        "height_above_waist_m": round(height, 3),
+        "at_waist": bool(around and height >= -WAIST_TOLERANCE_M),
+    }
+
+
 def tool_speeds(times: np.ndarray, tool_positions: np.ndarray) -> np.ndarray:
     dt = np.diff(times)
     d = np.linalg.norm(np.diff(tool_positions, axis=0), axis=1)
@@ -142,7 +177,8 @@ def _joint_points(actor, q: np.ndarray, names) -> np.ndarray:
 
 def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: dict) -> dict:
     """Dressing metrics over a run: per-limb dressed fraction and its history, opening
-    positions, collar, over-stretch, and the assistant's speed and head clearance."""
+    positions, collar, waistband, over-stretch, and the assistant's speed and head
+    clearance."""
     garment = models.garment
     human = ctx.actors["human"]
     hq = np.array(traj["human"]["positions"])
@@ -187,6 +223,13 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         collar = frames[-1][garment.features["collar"].vertices].mean(axis=0)
         out["collar_behind_neck"] = bool(
             (collar - neck) @ facing < 0.02 and np.linalg.norm(collar - neck) < 0.25
+        )
+    if "waistband" in garment.features:
+        hips, waist, neck = _joint_points(
+            human, frame_q[-1], ["pelvis_rx", "spine_flexion", "neck_flexion"]
+        )
+        out["waistband"] = waistband_fit(
+            frames[-1][garment.features["waistband"].vertices], hips, waist, neck
         )
     if dressed_limbs:
         out["all_limbs_dressed"] = bool(all(dressed_limbs))

@@ -34,6 +34,16 @@ def summary_table(m: dict) -> str:
         rows.append(("dressed", "yes" if m["all_limbs_dressed"] else "no"))
     if "collar_behind_neck" in m:
         rows.append(("collar behind neck", "yes" if m["collar_behind_neck"] else "no"))
+    if "waistband" in m:
+        w = m["waistband"]
+        rows.append(
+            (
+                "waistband",
+                f"{'at the waist' if w['at_waist'] else 'not at the waist'} "
+                f"({'around' if w['around_trunk'] else 'not around'} the trunk, "
+                f"{w['height_above_waist_m']:+.2f} m from the waist)",
+            )
+        )
     if "max_edge_strain" in m:
         rows.append(("largest edge strain", f"{100 * m['max_edge_strain']:.1f}%"))
     fp = m.get("final_penetration", {})

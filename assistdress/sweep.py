@@ -43,6 +43,7 @@ TABLE_METRICS = (
     "actions_failed",
     "all_limbs_dressed",
     "collar_behind_neck",
+    "waistband.at_waist",
     "max_edge_strain",
     "final_penetration.max_m",
     "assistant.peak_tool_speed_mps",

@@ -464,6 +464,13 @@ def shorts(sizing: GarmentSizing | None = None, target_triangles: int = 2000) ->
     features["grip_right"] = Feature(
         "grip_right", "patch", np.concatenate([waist[sel_r], ring(1)[sel_r]])
     )
+    # At the hips (theta = +-pi/2): where a person holds the waistband open to step in
+    # and pulls it up to the waist, its front and back halves either side of the hands.
+    for label, centre in (("left", np.pi / 2), ("right", 3 * np.pi / 2)):
+        sel = np.abs(theta - centre) < 0.45
+        features[f"grip_{label}_hip"] = Feature(
+            f"grip_{label}_hip", "patch", np.concatenate([waist[sel], ring(1)[sel]])
+        )
     g = Garment("shorts", verts, faces, features, region_masks, "denim")
     validate_mesh(g.vertices, g.faces, source="generated shorts")
     return g

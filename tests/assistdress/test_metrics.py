@@ -70,3 +70,32 @@ def test_no_point_outside_a_tube_counts_at_any_angle(tube, gap):
     for ang in np.linspace(0.0, 2 * np.pi, 13):
         p = np.array([[0.25, gap * np.cos(ang), gap * np.sin(ang)]])
         assert not M.surrounded(p, np.array([[1.0, 0.0, 0.0]]), V, F).any()
+
+
+# -- the waistband ------------------------------------------------------------------------
+HIPS, WAIST, NECK = np.array([0, 0, 0.93]), np.array([0, 0, 1.05]), np.array([0, 0, 1.5])
+
+
+def _ellipse(z, cx=0.0, tilt=0.0, n=16):
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    x, y = cx + 0.15 * np.cos(t), 0.2 * np.sin(t)
+    return np.stack([x, y, z + tilt * x], axis=1)
+
+
+def test_a_waistband_around_the_waist_is_at_the_waist():
+    fit = M.waistband_fit(_ellipse(1.1, tilt=0.3), HIPS, WAIST, NECK)
+    assert fit["around_trunk"] and fit["at_waist"]
+    assert fit["height_above_waist_m"] == pytest.approx(0.05, abs=1e-3)
+
+
+def test_a_waistband_around_the_thighs_is_not_at_the_waist():
+    # Pulled up only to the crotch: around the trunk axis's extension, but below the hips.
+    fit = M.waistband_fit(_ellipse(0.85), HIPS, WAIST, NECK)
+    assert not fit["around_trunk"] and not fit["at_waist"]
+    fit = M.waistband_fit(_ellipse(0.95), HIPS, WAIST, NECK)  # around, but 10 cm low
+    assert fit["around_trunk"] and not fit["at_waist"]
+
+
+def test_a_waistband_held_in_front_of_the_body_is_not_around_it():
+    fit = M.waistband_fit(_ellipse(1.05, cx=0.4), HIPS, WAIST, NECK)
+    assert not fit["around_trunk"] and not fit["at_waist"]

@@ -33,7 +33,15 @@ EXPECTED_FEATURES = {
         "grip_collar",
     },
     "vest": {"left_armhole", "right_armhole", "collar", "hem", "grip_left", "grip_right"},
-    "shorts": {"waistband", "left_leg_opening", "right_leg_opening", "grip_left", "grip_right"},
+    "shorts": {
+        "waistband",
+        "left_leg_opening",
+        "right_leg_opening",
+        "grip_left",
+        "grip_right",
+        "grip_left_hip",
+        "grip_right_hip",
+    },
 }
 EXPECTED_REGIONS = {
     "robe": {"torso", "left_sleeve", "right_sleeve"},
@@ -184,6 +192,18 @@ def test_left_is_plus_y(garments):
     assert abs(left[1] + right[1]) < 1e-6  # mirror images
     g = garments["shorts", 500]
     assert g.vertices[g.features["left_leg_opening"].vertices][:, 1].mean() > 0
+
+
+def test_the_shorts_hip_grips_sit_on_the_waistband_at_each_side(garments):
+    for target in (500, 2000):
+        g = garments["shorts", target]
+        waist_z = g.vertices[g.features["waistband"].vertices][:, 2].max()
+        for name, side in (("grip_left_hip", 1), ("grip_right_hip", -1)):
+            p = g.vertices[g.features[name].vertices]
+            assert len(p) >= 4, name
+            assert np.all(side * p[:, 1] > 0.1), name  # at the side, not the front
+            assert np.all(waist_z - p[:, 2] < 0.1), name  # on the waistband
+            assert abs(p[:, 0].mean()) < 0.02, name  # centred front to back
 
 
 def test_grips_sit_at_the_top_behind_the_shoulders(garments, sizing):
