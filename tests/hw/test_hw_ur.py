@@ -12,7 +12,7 @@ from hw_helpers import later, smooth_move
 from hw.drivers.base import ConnectTimeout, DriverError
 from hw.drivers.ur import URDriver, probe_controller
 from hw.emulators.fake_ur import FakeUR
-from hw.monitor import RunMonitor
+from hw.monitor import MonitorConfig, RunMonitor
 from hw.play import play
 from hw.safety import SafetyEnvelope
 
@@ -65,13 +65,13 @@ def test_movej_runs_to_the_target(fake_ur, driver, ur5e):
     assert fake_ur.stats()["q"] == pytest.approx(target, abs=1e-6)
 
 
-def _fault_worker(conn) -> None:  # runs in a child process
+def _fault_worker(conn, max_data_age_s: float) -> None:  # runs in a child process
     """Connect, play, report: isolates the test process from ur_rtde's reconnect threads."""
     import numpy as np
     from hw_helpers import smooth_move
 
     from hw.drivers.ur import URDriver
-    from hw.monitor import RunMonitor
+    from hw.monitor import MonitorConfig, RunMonitor
     from hw.play import play
     from hw.safety import SafetyEnvelope, resample
     from robots import get_robot
@@ -83,7 +83,8 @@ def _fault_worker(conn) -> None:  # runs in a child process
     d = URDriver("127.0.0.1", model.joint_names, hard_watchdog=False)
     d.connect(3.0)
     conn.send("connected")
-    report = play(traj, d, RunMonitor(joint_names=model.joint_names), envelope)
+    monitor = RunMonitor(MonitorConfig(max_data_age_s=max_data_age_s), model.joint_names)
+    report = play(traj, d, monitor, envelope)
     returned = time.monotonic()
     conn.send(
         (report.as_dict(), report.stop_reason.host_time_s if report.stop_reason else None, returned)
@@ -107,7 +108,11 @@ def test_injected_fault_ends_in_a_safe_stop(fake_ur, fault, value, kinds):
 
     ctx = mp.get_context("spawn")
     parent, child = ctx.Pipe()
-    proc = ctx.Process(target=_fault_worker, args=(child,), daemon=True)
+    # The freeze case checks the default 50 ms staleness limit. The others check their own
+    # fault with a 250 ms limit: on a loaded 2-core CI host the emulator process once
+    # stalled 101 ms before any fault was injected, and the run stopped as stale instead.
+    age = MonitorConfig().max_data_age_s if fault == "freeze" else 0.25
+    proc = ctx.Process(target=_fault_worker, args=(child, age), daemon=True)
     proc.start()
     try:
         assert parent.poll(30.0) and parent.recv() == "connected"
