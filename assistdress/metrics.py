@@ -152,10 +152,12 @@ def waistband_fit(
     """
     from planners.geometry import segment_crosses_loop
 
-    hip_center, waist, neck = (np.asarray(v, dtype=float) for v in (hip_center, waist, neck))
+    loop, hip_center, waist, neck = (
+        np.asarray(v, dtype=float) for v in (loop_points, hip_center, waist, neck)
+    )
     axis = (neck - hip_center) / max(np.linalg.norm(neck - hip_center), 1e-12)
-    around = bool(segment_crosses_loop(hip_center, neck, np.asarray(loop_points, dtype=float)))
-    height = float((np.asarray(loop_points, dtype=float).mean(axis=0) - waist) @ axis)
+    around = bool(segment_crosses_loop(hip_center, neck, loop))
+    height = float((loop.mean(axis=0) - waist) @ axis)
     return {
         "around_trunk": around,
         "height_above_waist_m": round(height, 3),

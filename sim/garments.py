@@ -456,20 +456,19 @@ def shorts(sizing: GarmentSizing | None = None, target_triangles: int = 2000) ->
     region_masks["hips"] = hips
     waist = ring(0)
     features["waistband"] = Feature("waistband", "loop", waist)
-    sel_l = (theta > 0.2) & (theta < 1.2)
-    sel_r = (theta > 2 * np.pi - 1.2) & (theta < 2 * np.pi - 0.2)
-    features["grip_left"] = Feature(
-        "grip_left", "patch", np.concatenate([waist[sel_l], ring(1)[sel_l]])
-    )
+
+    def band(sel: np.ndarray) -> np.ndarray:  # the waistband and the ring under it
+        return np.concatenate([waist[sel], ring(1)[sel]])
+
+    features["grip_left"] = Feature("grip_left", "patch", band((theta > 0.2) & (theta < 1.2)))
     features["grip_right"] = Feature(
-        "grip_right", "patch", np.concatenate([waist[sel_r], ring(1)[sel_r]])
+        "grip_right", "patch", band((theta > 2 * np.pi - 1.2) & (theta < 2 * np.pi - 0.2))
     )
     # At the hips (theta = +-pi/2): where a person holds the waistband open to step in
     # and pulls it up to the waist, its front and back halves either side of the hands.
     for label, centre in (("left", np.pi / 2), ("right", 3 * np.pi / 2)):
-        sel = np.abs(theta - centre) < 0.45
         features[f"grip_{label}_hip"] = Feature(
-            f"grip_{label}_hip", "patch", np.concatenate([waist[sel], ring(1)[sel]])
+            f"grip_{label}_hip", "patch", band(np.abs(theta - centre) < 0.45)
         )
     g = Garment("shorts", verts, faces, features, region_masks, "denim")
     validate_mesh(g.vertices, g.faces, source="generated shorts")
