@@ -7,7 +7,7 @@ key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,6 +36,8 @@ class Models:
     assistant_motion: ReferenceMotion | None
     garment: Garment  # placed in the world
     material: Material
+    # what each leg tube covers worn as cut (assistdress.metrics.limbs_as_cut)
+    limbs_as_cut: dict = field(default_factory=dict)
 
 
 def _err(sc: Scenario, key: str, msg: str) -> ScenarioError:
@@ -120,7 +122,7 @@ def build_models(sc: Scenario) -> Models:
     elif sc.assistant_motion.keyframes:
         raise _err(sc, "[assistant.motion]", "there is no assistant (kind = 'none')")
 
-    garment = _garment(sc, human)
+    garment, as_cut = _garment(sc, human)
     if sc.human.start_reach:
         q0 = _reach_start(sc, "human", sc.human.start_reach, human, q0, np.eye(4), garment)
         human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)
@@ -176,6 +178,7 @@ def build_models(sc: Scenario) -> Models:
         assistant_motion,
         garment,
         material,
+        as_cut,
     )
     _check_actions(sc, models)
     return models
@@ -234,7 +237,11 @@ def _reach_start(
     return res.q
 
 
-def _garment(sc: Scenario, human: Human) -> Garment:
+def _garment(sc: Scenario, human: Human) -> tuple[Garment, dict]:
+    """The garment placed in the world, and what its leg tubes cover worn as cut (measured
+    in the frame it is cut in, before it is placed)."""
+    from assistdress.metrics import limbs_as_cut
+
     g = sc.garment
     if g.file is not None:
         try:
@@ -247,7 +254,7 @@ def _garment(sc: Scenario, human: Human) -> Garment:
     R = rot_axis(Z, yaw) @ rot_axis(np.array([0.0, 1.0, 0.0]), np.radians(g.pitch_deg))
     x, y = sc.human.position
     offset = rot_axis(Z, np.radians(sc.human.yaw_deg)) @ np.array(g.offset)
-    return garment.transformed(R, np.array([x, y, 0.0]) + offset)
+    return garment.transformed(R, np.array([x, y, 0.0]) + offset), limbs_as_cut(human, garment)
 
 
 def effectors_for(model) -> dict[str, Effector]:

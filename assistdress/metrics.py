@@ -1,7 +1,10 @@
 """What "dressed" means: pure functions on arrays, and the per-run metric summary.
 
 Per limb, the *dressed fraction* is the share of the limb's length (wrist to shoulder,
-ankle to hip) that lies inside its sleeve or leg tube. A point on the limb is inside the
+ankle to hip) that lies inside its sleeve or leg tube. A sleeve is cut to the wrist, so an
+arm is judged against its whole length; a leg tube may be cut short (shorts cover a
+quarter of the leg), so a leg is judged against what its tube covers worn as cut
+(:func:`limbs_as_cut`). A point on the limb is inside the
 tube when the tube's triangles surround it: rays fanned out across the limb from that
 point hit the tube in (nearly) every direction (:func:`surrounded`). This needs no
 topology from the deformed cloth, so it holds however the sleeve folds.
@@ -46,12 +49,21 @@ LIMBS = {
 }
 
 
-def polyline_samples(points: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
-    """``n`` points evenly spaced along a polyline and the unit tangent at each."""
+# Limbs judged against what their tube covers worn as cut rather than the whole limb.
+MEASURED_AS_CUT = ("left_leg", "right_leg")
+# The end loop (cuff, leg opening) must lie within this of where it belongs along the limb.
+END_TOLERANCE_M = 0.12
+
+
+def polyline_samples(
+    points: np.ndarray, n: int, span: tuple[float, float] = (0.0, 1.0)
+) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` points evenly spaced along a polyline and the unit tangent at each; ``span``
+    limits them to that share of the length (0 = first point, 1 = last)."""
     seg = np.diff(points, axis=0)
     lengths = np.linalg.norm(seg, axis=1)
     cum = np.concatenate([[0.0], np.cumsum(lengths)])
-    s = np.linspace(0.0, cum[-1], n)
+    s = np.linspace(span[0] * cum[-1], span[1] * cum[-1], n)
     k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
     t = (s - cum[k]) / np.maximum(lengths[k], 1e-12)
     samples = points[k] + seg[k] * t[:, None]
@@ -109,10 +121,15 @@ def tube_faces(faces: np.ndarray, region: np.ndarray) -> np.ndarray:
 
 
 def dressed_fraction(
-    limb_points: np.ndarray, vertices: np.ndarray, faces: np.ndarray, samples: int = 24
+    limb_points: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    samples: int = 24,
+    span: tuple[float, float] = (0.0, 1.0),
 ) -> float:
-    """Share of the limb polyline (distal to proximal) that the tube's triangles surround."""
-    pts, tangents = polyline_samples(limb_points, samples)
+    """Share of the limb polyline (distal to proximal), or of its ``span``, that the
+    tube's triangles surround."""
+    pts, tangents = polyline_samples(limb_points, samples, span)
     return float(np.mean(surrounded(pts, tangents, vertices, faces)))
 
 
@@ -165,6 +182,80 @@ def waistband_fit(
     }
 
 
+def end_along_limb(limb_points: np.ndarray, end_loop: np.ndarray) -> float:
+    """How far the end loop's centroid lies from the proximal joint, along the proximal
+    segment (hip to knee, shoulder to elbow)."""
+    proximal, middle = limb_points[-1], limb_points[-2]
+    axis = (middle - proximal) / max(np.linalg.norm(middle - proximal), 1e-9)
+    return float((end_loop.mean(axis=0) - proximal) @ axis)
+
+
+def limbs_as_cut(human, garment, limbs=MEASURED_AS_CUT, samples: int = 48) -> dict:
+    """What each tube covers when the garment is worn as cut: its rest shape, in the frame
+    it is cut in (:class:`sim.garments.GarmentSizing`: the person standing at the origin).
+
+    Per limb of ``limbs`` the garment has: the share of the standing limb its tube
+    surrounds (``fraction``), the stretch of the limb that is (``span``: from the distal
+    end, as shares of the limb's length) and the end loop's distance from the proximal
+    joint along the limb (``end_from_proximal_m``). Call it before the garment is placed.
+    """
+    q = human.standing()
+    out = {}
+    for limb in limbs:
+        region, _opening, end, chain = LIMBS[limb]
+        if region not in garment.regions or end not in garment.features:
+            continue
+        pts = _joint_points(human, q, chain)
+        tube = tube_faces(garment.faces, garment.regions[region])
+        sp, axes = polyline_samples(pts, samples)
+        inside = np.flatnonzero(surrounded(sp, axes, garment.vertices, tube))
+        if len(inside) == 0:
+            continue  # the tube does not fit this limb as cut: judged by the whole limb
+        out[limb] = {
+            "fraction": round(len(inside) / samples, 3),
+            "span": [round(inside[0] / (samples - 1), 3), round(inside[-1] / (samples - 1), 3)],
+            "end_from_proximal_m": round(
+                end_along_limb(pts, garment.vertices[garment.features[end].vertices]), 3
+            ),
+        }
+    return out
+
+
+def limb_dressed(
+    limb: str,
+    fraction: float,
+    end_beyond: float,
+    end_from_proximal: float = 0.0,
+    as_cut: dict | None = None,
+    cut_covered: float = 0.0,
+) -> bool:
+    """The dressed rule.
+
+    An arm: at least :data:`DRESSED_THRESHOLD` of wrist-to-shoulder (``fraction``) in its
+    sleeve, and the cuff beyond the wrist or within :data:`END_TOLERANCE_M` of it
+    (``end_beyond``). A leg measured against its cut (``as_cut``, from
+    :func:`limbs_as_cut`): at least that share of the stretch its tube covers worn as cut
+    is inside the tube (``cut_covered``), and the leg opening is within
+    :data:`END_TOLERANCE_M` of where it sits worn as cut, or further down the leg
+    (``end_from_proximal``).
+
+    Example:
+        >>> cut = {"fraction": 0.25, "span": [0.5, 0.75], "end_from_proximal_m": 0.30}
+        >>> limb_dressed("left_leg", 0.25, -0.5, 0.28, cut, cut_covered=0.9)
+        True
+        >>> limb_dressed("left_leg", 0.25, -0.5, 0.10, cut, cut_covered=0.9)  # bunched up
+        False
+        >>> limb_dressed("left_arm", 0.25, 0.0)
+        False
+    """
+    if as_cut is not None:
+        return bool(
+            cut_covered >= DRESSED_THRESHOLD
+            and end_from_proximal > as_cut["end_from_proximal_m"] - END_TOLERANCE_M
+        )
+    return bool(fraction >= DRESSED_THRESHOLD and end_beyond > -END_TOLERANCE_M)
+
+
 def tool_speeds(times: np.ndarray, tool_positions: np.ndarray) -> np.ndarray:
     dt = np.diff(times)
     d = np.linalg.norm(np.diff(tool_positions, axis=0), axis=1)
@@ -173,7 +264,9 @@ def tool_speeds(times: np.ndarray, tool_positions: np.ndarray) -> np.ndarray:
 
 # -- the run summary ------------------------------------------------------------------------
 def _joint_points(actor, q: np.ndarray, names) -> np.ndarray:
-    T = actor.fk(q)
+    """World positions of joints ``names``: ``actor`` is a planning actor or a bare human
+    model (whose pose carries its own root)."""
+    T = actor.fk(q) if hasattr(actor, "fk") else actor.tree.fk(q)
     return np.array([T[actor.tree.index(n), :3, 3] for n in names])
 
 
@@ -188,6 +281,7 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     frame_q = hq[np.clip(np.searchsorted(ht, times - 1e-9), 0, len(hq) - 1)]
     out: dict = {"limbs": {}, "history": {"times": np.round(times, 4).tolist()}}
     edges = garment.edges()
+    as_cut_all = getattr(models, "limbs_as_cut", None) or {}
     dressed_limbs = []
     for limb, (region, opening, end, chain) in LIMBS.items():
         if region not in garment.regions or end not in garment.features:
@@ -204,15 +298,24 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         end_pts = final[garment.features[end].vertices]
         axis = (distal - pts[1]) / max(np.linalg.norm(distal - pts[1]), 1e-9)
         end_beyond = float((end_pts.mean(axis=0) - distal) @ axis)
+        end_from_proximal = end_along_limb(pts, end_pts)
         frac = hist[-1]
-        ok = frac >= DRESSED_THRESHOLD and end_beyond > -0.12
+        as_cut = as_cut_all.get(limb) if limb in MEASURED_AS_CUT else None
+        covered = 0.0
+        if as_cut is not None:
+            covered = dressed_fraction(pts, final, tube, span=tuple(as_cut["span"]))
+        ok = limb_dressed(limb, frac, end_beyond, end_from_proximal, as_cut, covered)
         out["limbs"][limb] = {
             "dressed_fraction": round(frac, 3),
             "max_dressed_fraction": round(max(hist), 3),
             "opening_to_proximal_joint_m": round(loop_near(opening_pts, proximal), 3),
             "end_beyond_distal_joint_m": round(end_beyond, 3),
-            "dressed": bool(ok),
+            "dressed": ok,
         }
+        if as_cut is not None:
+            out["limbs"][limb]["cut_covered_fraction"] = round(covered, 3)
+            out["limbs"][limb]["end_from_proximal_joint_m"] = round(end_from_proximal, 3)
+            out["limbs"][limb]["as_cut"] = as_cut
         out["history"][limb] = np.round(hist, 3).tolist()
         dressed_limbs.append(ok)
     strain = np.array([edge_strain(garment.vertices, f, edges).max() for f in frames])

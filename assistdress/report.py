@@ -23,10 +23,16 @@ def summary_table(m: dict) -> str:
         ("actions", f"{m['actions']} ({m['actions_failed']} failed)"),
     ]
     for limb, d in m.get("limbs", {}).items():
+        cut = (
+            f" ({100 * d['cut_covered_fraction']:.0f}% of what the tube covers as cut)"
+            if "cut_covered_fraction" in d
+            else ""
+        )
         rows.append(
             (
                 limb,
-                f"{100 * d['dressed_fraction']:.0f}% in ({'dressed' if d['dressed'] else 'not dressed'}), "
+                f"{100 * d['dressed_fraction']:.0f}% in{cut} "
+                f"({'dressed' if d['dressed'] else 'not dressed'}), "
                 f"opening {d['opening_to_proximal_joint_m']:.2f} m from the joint",
             )
         )

@@ -99,3 +99,62 @@ def test_a_waistband_around_the_thighs_is_not_at_the_waist():
 def test_a_waistband_held_in_front_of_the_body_is_not_around_it():
     fit = M.waistband_fit(_ellipse(1.05, cx=0.4), HIPS, WAIST, NECK)
     assert not fit["around_trunk"] and not fit["at_waist"]
+
+
+# -- legs are judged against what their tube covers worn as cut ----------------------------
+@pytest.fixture(scope="module")
+def shorts_on_person():
+    from humans import BodyShape, Human
+    from sim.garments import GarmentSizing, make_garment
+
+    human = Human(BodyShape(1.75))
+    shorts = make_garment("shorts", GarmentSizing.for_human(human), 1000)
+    return human, shorts, M.limbs_as_cut(human, shorts)
+
+
+def _leg_verdicts(human, shorts, as_cut, shift, x=0.0, yaw=0.0):
+    """Each leg's rule for the person standing at (x, 0) facing ``yaw`` and the shorts in
+    their cut shape placed with them, then moved by ``shift`` (m)."""
+    from robots.kinematics import rot_axis
+
+    R = rot_axis(np.array([0.0, 0.0, 1.0]), yaw)
+    placed = shorts.transformed(R, np.array([x, 0.0, 0.0]) + shift)
+    q = human.standing(x, 0.0, yaw)
+    out = {}
+    for limb in M.MEASURED_AS_CUT:
+        region, _, end, chain = M.LIMBS[limb]
+        pts = M._joint_points(human, q, chain)
+        tube = M.tube_faces(placed.faces, placed.regions[region])
+        frac = M.dressed_fraction(pts, placed.vertices, tube)
+        covered = M.dressed_fraction(pts, placed.vertices, tube, span=as_cut[limb]["span"])
+        end_pts = placed.vertices[placed.features[end].vertices]
+        along = M.end_along_limb(pts, end_pts)
+        out[limb] = M.limb_dressed(limb, frac, -1.0, along, as_cut[limb], covered)
+    return out
+
+
+def test_shorts_cover_a_quarter_of_each_leg_and_end_above_the_knee(shorts_on_person):
+    human, _, as_cut = shorts_on_person
+    assert set(as_cut) == {"left_leg", "right_leg"}
+    hip_to_knee = human.shape.length("thigh")
+    for cut in as_cut.values():
+        assert 0.1 < cut["fraction"] < 0.5  # what the whole-leg rule (70%) could never reach
+        assert 0.1 < cut["end_from_proximal_m"] < hip_to_knee
+
+
+def test_shorts_worn_as_cut_dress_both_legs_wherever_the_person_stands(shorts_on_person):
+    human, shorts, as_cut = shorts_on_person
+    assert all(_leg_verdicts(human, shorts, as_cut, np.zeros(3)).values())
+    assert all(_leg_verdicts(human, shorts, as_cut, np.zeros(3), x=0.7, yaw=1.2).values())
+
+
+def test_shorts_left_at_the_knees_or_held_beside_the_person_dress_no_leg(shorts_on_person):
+    human, shorts, as_cut = shorts_on_person
+    for shift in ([0.0, 0.0, -0.35], [0.0, 0.0, -0.6], [0.0, 0.5, 0.0]):
+        assert not any(_leg_verdicts(human, shorts, as_cut, np.array(shift)).values()), shift
+
+
+def test_an_arm_keeps_the_whole_limb_rule():
+    assert M.limb_dressed("left_arm", 0.72, -0.05)
+    assert not M.limb_dressed("left_arm", 0.65, 0.0)
+    assert not M.limb_dressed("left_arm", 0.9, -0.2)  # cuff far up the forearm
