@@ -297,13 +297,14 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                     f"garment {m.garment.name!r} has no feature {name!r}; "
                     f"expected one of: {', '.join(sorted(m.garment.features))}",
                 )
-        side = act.get("side")
-        if side is not None and side not in m.garment.regions:
-            raise _err(
-                sc,
-                f"{where}.side",
-                f"garment {m.garment.name!r} has no region {side!r}; expected one of: {', '.join(sorted(m.garment.regions))}",
-            )
+        for key in ("side", "inside"):
+            region = act.get(key)
+            if region is not None and region not in m.garment.regions:
+                raise _err(
+                    sc,
+                    f"{where}.{key}",
+                    f"garment {m.garment.name!r} has no region {region!r}; expected one of: {', '.join(sorted(m.garment.regions))}",
+                )
         for body in act.get("along") or ():
             if body not in set(m.human.tree.bodies):
                 raise _err(

@@ -9,7 +9,12 @@ Every control step:
 3. solve the collision-free IK (Eq. 1) with the orientation term (Eq. 3) and joint-speed
    limits (Eq. 4), the reference pose being the pose at the start of the alignment;
 4. succeed when the segment from the effector's parent joint to its centre crosses the
-   feature's best-fit plane inside its projected polygon.
+   feature's best-fit plane inside its projected polygon; with ``inside`` (a garment
+   region, such as the sleeve behind an armhole) the crossing counts only once the
+   region's triangles also surround the effector's centre or its parent joint
+   (:func:`planners.geometry.surrounded`). A folded or crumpled opening can put its
+   best-fit polygon where there is no way into the tube: the hand then crosses the plane
+   outside the sleeve, and without this test the alignment would end there.
 
 With ``feedback = false`` (the paper's ablation) ``d`` points straight at the feature's
 centroid. A time limit ends a failed alignment with a recorded failure.
@@ -22,7 +27,7 @@ import time
 import numpy as np
 
 from planners.action import Action
-from planners.geometry import segment_crosses_loop
+from planners.geometry import segment_crosses_loop, surrounded, tube_faces
 from planners.limbs import limb_joints, spine_joints
 
 
@@ -93,6 +98,11 @@ class Align(Action):
             spine = spine_joints(tree)
             self.active += spine
             weights[tree.indices(spine)] = 20.0
+        inside = self.param("inside")
+        self.inside_faces = (
+            tube_faces(ctx.garment.faces, ctx.garment.region(inside)) if inside else None
+        )
+        self.false_crossings = 0
         self.q_ref = self.actor.q.copy()
         self.ik = CollisionFreeIK(tree, self.actor.pairs, base=self.actor.base, weights=weights)
         self.timing = {"feedback_ms": 0.0, "ik_ms": 0.0, "steps": 0}
@@ -100,6 +110,15 @@ class Align(Action):
             "feedback": self.feedback_on,
             "geodesic_setup_ms": round(self.field_ms, 2),
         }
+
+    def _inside(self, parent: np.ndarray, p: np.ndarray, cloth: np.ndarray) -> bool:
+        """Whether the ``inside`` region surrounds the effector or its parent joint (always
+        true without one)."""
+        if self.inside_faces is None:
+            return True
+        axis = p - parent
+        pts = np.stack([p, parent])
+        return bool(surrounded(pts, np.stack([axis, axis]), cloth, self.inside_faces).any())
 
     def _direction(self, ctx, p: np.ndarray, cloth: np.ndarray):
         centroid = cloth[self.feature.vertices].mean(axis=0)
@@ -123,8 +142,10 @@ class Align(Action):
         parent = T[self.eff.parent_joint_link, :3, 3]
         loop = cloth[self.feature.vertices]
         if segment_crosses_loop(parent, p, loop):
-            self.record.details.update(self._summary())
-            return self.finish(ctx)
+            if self._inside(parent, p, cloth):
+                self.record.details.update(self._summary())
+                return self.finish(ctx)
+            self.false_crossings += 1
         if ctx.time >= self.deadline:
             self.record.details.update(self._summary())
             return self.finish(ctx, "failed", f"time limit {self.param('time_limit_s')} s reached")
@@ -160,6 +181,7 @@ class Align(Action):
         n = max(self.timing["steps"], 1)
         return {
             "control_steps": self.timing["steps"],
+            "crossings_outside": self.false_crossings,
             "feedback_ms_per_step": round(self.timing["feedback_ms"] / n, 3),
             "ik_ms_per_step": round(self.timing["ik_ms"] / n, 3),
         }

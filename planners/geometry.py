@@ -97,3 +97,52 @@ def segment_crosses_loop(a: np.ndarray, b: np.ndarray, loop_points: np.ndarray) 
         return False
     polygon = project_to_plane(loop_points, origin, normal)
     return point_in_polygon(project_to_plane(hit, origin, normal)[0], polygon)
+
+
+def surrounded(
+    points: np.ndarray,
+    axes: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    rays: int = 8,
+    max_radius: float = 0.25,
+    min_hits: int = 5,
+) -> np.ndarray:
+    """Which ``points`` the cloth surface surrounds, across each point's ``axes``.
+
+    From each point, ``rays`` rays fan out evenly in the plane across its axis; the point
+    is inside when at least ``min_hits`` of them hit a triangle within ``max_radius``.
+    From outside a (convex) tube the tube covers less than half the circle, so at most 4
+    of 8 evenly spaced rays can hit it: 5 of 8 tells inside from beside it, and still
+    counts a point near a tube's obliquely cut end (a cuff or an armhole seam), where a
+    few rays leave through the opening. Testing triangles rather than vertices keeps the
+    answer right for a coarse mesh and for a wide sleeve whose wall the limb touches.
+    """
+    import open3d as o3d  # lazy: heavy, and needs libusb at import time
+
+    points = np.atleast_2d(np.asarray(points, dtype=float))
+    axes = np.atleast_2d(np.asarray(axes, dtype=float))
+    if len(faces) == 0 or len(points) == 0:
+        return np.zeros(len(points), dtype=bool)
+    axes = axes / np.maximum(np.linalg.norm(axes, axis=1, keepdims=True), 1e-12)
+    helper = np.where(np.abs(axes[:, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[1.0, 0.0, 0.0]])
+    e1 = np.cross(axes, helper)
+    e1 /= np.linalg.norm(e1, axis=1, keepdims=True)
+    e2 = np.cross(axes, e1)
+    ang = 2 * np.pi * np.arange(rays) / rays
+    dirs = np.cos(ang)[None, :, None] * e1[:, None] + np.sin(ang)[None, :, None] * e2[:, None]
+    origins = np.repeat(points[:, None], rays, axis=1)
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(
+        o3d.core.Tensor(np.ascontiguousarray(vertices, dtype=np.float32)),
+        o3d.core.Tensor(np.ascontiguousarray(faces, dtype=np.uint32)),
+    )
+    query = np.concatenate([origins, dirs], axis=2).reshape(-1, 6).astype(np.float32)
+    t_hit = scene.cast_rays(o3d.core.Tensor(query))["t_hit"].numpy().reshape(len(points), rays)
+    return (t_hit <= max_radius).sum(axis=1) >= min_hits
+
+
+def tube_faces(faces: np.ndarray, region: np.ndarray) -> np.ndarray:
+    """The triangles of a tube region (a boolean vertex mask): every face touching it,
+    so that the strip stitched to the opening's loop belongs to the tube."""
+    return faces[region[faces].any(axis=1)]

@@ -314,3 +314,29 @@ def test_densify_splits_long_gaps_and_keeps_the_nodes():
     gaps = np.linalg.norm(np.diff(np.vstack([np.zeros(3), *pts]), axis=0), axis=1)
     assert gaps.max() <= 0.08 + 1e-12 and len(pts) == 3 + 2
     assert np.allclose(pts[2], nodes[0]) and np.allclose(pts[-1], nodes[1])
+
+
+def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_opening():
+    from planners.align import Align
+    from planners.geometry import segment_crosses_loop, tube_faces
+    from sim.garments import sleeve
+
+    g = sleeve(radius=0.08, length=0.5, target_triangles=300)  # along +x from the origin
+    opening = g.vertices[g.features["left_armhole"].vertices]
+    align = Align(_spec("align", effector="l_hand", feature="left_armhole", inside="left_sleeve"))
+    align.inside_faces = tube_faces(g.faces, g.region("left_sleeve"))
+    # Into the tube through its opening: wrist just outside, hand 6 cm in.
+    wrist, hand = np.array([-0.03, 0.0, 0.0]), np.array([0.06, 0.0, 0.0])
+    assert segment_crosses_loop(wrist, hand, opening)
+    assert align._inside(wrist, hand, g.vertices)
+    # An opening loop whose best-fit polygon lies away from the tube's way in (as a rim
+    # folded back over the hand's path can): crossed 30 cm from the tube, no sleeve
+    # around the hand.
+    folded = opening + np.array([-0.4, 0.0, 0.0])
+    wrist, hand = np.array([-0.43, 0.0, 0.0]), np.array([-0.34, 0.0, 0.0])
+    assert segment_crosses_loop(wrist, hand, folded)
+    assert not align._inside(wrist, hand, g.vertices)
+    # Without an `inside` region every crossing counts, as before.
+    plain = Align(_spec("align", effector="l_hand", feature="left_armhole"))
+    plain.inside_faces = None
+    assert plain._inside(wrist, hand, g.vertices)
