@@ -1,1 +1,40 @@
-"""assistdress package."""
+"""assistdress package.
+
+Importing it pins OpenBLAS (numpy's and scipy's linear algebra) to its Haswell (AVX2)
+kernels on x86-64 machines that have AVX2, unless ``OPENBLAS_CORETYPE`` is already set.
+OpenBLAS otherwise picks kernels for the CPU it finds, and the AVX-512 ones round
+differently in the last bits; a dressing simulation is chaotic, so those bits grow into
+different runs: the same scenario and seed dressed both arms of the 300-triangle robe on
+an AVX2 machine and not on an AVX-512 one. With the pin the same seed gives the same
+metrics on both (the stored regression baselines pass on each). It takes effect only when
+this package is imported before numpy, as the ``assistdress`` command and the test suite
+do; :func:`blas_kernels` says what is in force.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+
+
+def _pin_blas_kernels() -> None:
+    if "OPENBLAS_CORETYPE" in os.environ:
+        return
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return
+    try:
+        with open("/proc/cpuinfo") as f:
+            flags = next((line for line in f if line.startswith("flags")), "").split()
+    except OSError:
+        return
+    if "avx2" in flags and "fma" in flags:
+        os.environ["OPENBLAS_CORETYPE"] = "Haswell"
+
+
+_pin_blas_kernels()
+
+
+def blas_kernels() -> str:
+    """The OpenBLAS kernels requested for this process (``OPENBLAS_CORETYPE``), or
+    ``"auto"`` when OpenBLAS picks them for the CPU."""
+    return os.environ.get("OPENBLAS_CORETYPE", "auto")

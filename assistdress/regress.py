@@ -33,6 +33,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from assistdress import blas_kernels
 from assistdress.pool import Job, JobResult, execute
 from assistdress.scenario import ScenarioError
 
@@ -419,7 +420,18 @@ def _recorded() -> dict:
         "platform": platform.platform(),
         "python": platform.python_version(),
         "pybullet": pybullet or None,
+        "numpy": _version("numpy"),
+        "blas_kernels": blas_kernels(),
     }
+
+
+def _version(package: str) -> str | None:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version(package)
+    except PackageNotFoundError:
+        return None
 
 
 def baseline_doc(suite: Suite, outcome: CaseOutcome) -> dict:

@@ -231,3 +231,19 @@ def test_a_terminated_run_still_writes_its_folder(tmp_path):
     m = json.loads((logs[0].parent / "metrics.json").read_text())
     assert m["status"] == "interrupted" and "SIGTERM" in m["reason"], m["reason"]
     assert m["steps"] > 0 and (logs[0].parent / "cloth.npz").exists()
+
+
+def test_importing_the_package_first_pins_the_blas_kernels_and_keeps_a_choice_made():
+    import os
+    import subprocess
+    import sys
+
+    code = "import assistdress, numpy; print(assistdress.blas_kernels())"
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_CORETYPE"}
+    got = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    flags = open("/proc/cpuinfo").read().split() if os.path.exists("/proc/cpuinfo") else []
+    expected = "Haswell" if {"avx2", "fma"} <= set(flags) else "auto"
+    assert got.stdout.strip() == expected, got.stderr
+    env["OPENBLAS_CORETYPE"] = "Zen"
+    got = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
+    assert got.stdout.strip() == "Zen", got.stderr
