@@ -8,8 +8,11 @@ Every control step:
 2. set the target ``p_hat = p + alpha d`` (Eq. 2);
 3. solve the collision-free IK (Eq. 1) with the orientation term (Eq. 3) and joint-speed
    limits (Eq. 4), the reference pose being the pose at the start of the alignment;
-4. succeed when the segment from the effector's parent joint to its centre crosses the
-   feature's best-fit plane inside its projected polygon; with ``inside`` (a garment
+4. succeed when the segment from the effector's parent joint to its centre, or the path
+   its centre swept since the last control step, crosses the feature's best-fit plane
+   inside its projected polygon (a foot lies almost flat: its ankle-to-centre segment is
+   nearly parallel to a waistband it is pushed down through, so only its path crosses
+   the loop's plane); with ``inside`` (a garment
    region, such as the sleeve behind an armhole) the crossing counts only once the
    region's triangles also surround the effector's centre or its parent joint
    (:func:`planners.geometry.surrounded`). A folded or crumpled opening can put its
@@ -71,6 +74,17 @@ def goal_direction(images, tie_m: float) -> tuple[np.ndarray | None, float]:
     return mean / norm, best
 
 
+def passes_through(
+    parent: np.ndarray, p: np.ndarray, prev: np.ndarray | None, loop: np.ndarray
+) -> bool:
+    """The crossing half of the success test: the segment from the effector's parent joint
+    to its centre ``p``, or the centre's path from ``prev`` (its place one control step
+    earlier), crosses the loop's best-fit polygon."""
+    if segment_crosses_loop(parent, p, loop):
+        return True
+    return prev is not None and segment_crosses_loop(prev, p, loop)
+
+
 class Align(Action):
     """``Align(effector, feature)``."""
 
@@ -103,6 +117,7 @@ class Align(Action):
             tube_faces(ctx.garment.faces, ctx.garment.region(inside)) if inside else None
         )
         self.false_crossings = 0
+        self.prev_p: np.ndarray | None = None
         self.q_ref = self.actor.q.copy()
         self.ik = CollisionFreeIK(tree, self.actor.pairs, base=self.actor.base, weights=weights)
         self.timing = {"feedback_ms": 0.0, "ik_ms": 0.0, "steps": 0}
@@ -141,7 +156,8 @@ class Align(Action):
         p = T[self.eff.link, :3, :3] @ self.eff.center + T[self.eff.link, :3, 3]
         parent = T[self.eff.parent_joint_link, :3, 3]
         loop = cloth[self.feature.vertices]
-        if segment_crosses_loop(parent, p, loop):
+        prev, self.prev_p = self.prev_p, p
+        if passes_through(parent, p, prev, loop):
             if self._inside(parent, p, cloth):
                 self.record.details.update(self._summary())
                 return self.finish(ctx)

@@ -340,3 +340,16 @@ def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_
     plain = Align(_spec("align", effector="l_hand", feature="left_armhole"))
     plain.inside_faces = None
     assert plain._inside(wrist, hand, g.vertices)
+
+
+def test_a_flat_foot_pushed_down_through_a_waistband_passes_through_it():
+    from planners.align import passes_through
+
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    band = np.stack([0.15 * np.cos(t), 0.2 * np.sin(t), np.full(24, 0.4)], axis=1)
+    ankle, foot = np.array([-0.08, 0.0, 0.39]), np.array([0.0, 0.0, 0.38])  # both below
+    above = foot + [0.0, 0.0, 0.03]
+    assert not passes_through(ankle, foot, None, band)  # the foot's own segment: no
+    assert passes_through(ankle, foot, above, band)  # its path down through the band
+    beside = np.array([0.4, 0.0, 0.41])  # moving down outside the band
+    assert not passes_through(beside + [-0.08, 0, 0], beside - [0, 0, 0.03], beside, band)
