@@ -123,6 +123,17 @@ def build_models(sc: Scenario) -> Models:
         raise _err(sc, "[assistant.motion]", "there is no assistant (kind = 'none')")
 
     garment, as_cut = _garment(sc, human)
+    lowest = float(garment.vertices[:, 2].min())
+    if lowest < 0.0:
+        # Cloth that starts under the floor stays there (contact only pushes it out of a
+        # body it starts outside of): a pair of shorts placed 15 cm low kept its leg
+        # openings under the floor for the whole run.
+        raise _err(
+            sc,
+            "[garment].offset",
+            f"the placed garment reaches {100 * -lowest:.1f} cm below the floor (z = {lowest:.3f} m); "
+            f"raise offset[2] by at least {-lowest:.3f} m",
+        )
     if sc.human.start_reach:
         q0 = _reach_start(sc, "human", sc.human.start_reach, human, q0, np.eye(4), garment)
         human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)

@@ -448,3 +448,10 @@ def test_a_keyframe_at_time_zero_that_names_joints_is_the_start_pose(tmp_path):
     # A bare keyframe at time 0 leaves the [human] pose as it is.
     plain = build_models(load_scenario(SLICE))
     assert plain.human_q0[tree.index("spine_flexion")] == 0.0
+
+
+def test_a_garment_placed_under_the_floor_is_refused_with_how_far():
+    # The robe's hem sits about 0.6 m up: 0.7 m lower puts it 10 cm under the floor.
+    msg = error_of(replace("triangles = 300", "triangles = 300\noffset = [0.0, 0.0, -0.7]"), build)
+    assert_names(msg, "[garment].offset", "below the floor", "raise offset[2]")
+    build(replace("triangles = 300", "triangles = 300\noffset = [0.0, 0.0, -0.3]"))  # above: ok
