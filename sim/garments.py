@@ -84,6 +84,7 @@ class TorsoStyle:
     sleeve_droop: float = 0.7  # sleeve axis below horizontal (rad)
     sleeve_sweep: float = 0.0  # sleeve axis swept backward from lateral (rad)
     armhole_depth: float = 0.20
+    armhole_width: float = 0.14  # at least this wide at every resolution (m, around the torso)
     cuff_ease: float = 0.03
     material: str = "cotton"
 
@@ -95,6 +96,7 @@ ROBE = TorsoStyle(
     front_gap=1.05,
     sleeves=True,
     armhole_depth=0.22,
+    armhole_width=0.17,
     cuff_ease=0.04,
     sleeve_droop=0.9,
     sleeve_sweep=0.4,
@@ -154,20 +156,29 @@ def _torso(sz: GarmentSizing, st: TorsoStyle, h: float):
         )
     holes = []
     if st.sleeves or st.name == "vest":
-        j_lo = int(np.argmin(np.abs(z - (sz.shoulder_z - st.armhole_depth))))
-        j_hi = int(np.argmin(np.abs(z - (sz.shoulder_z - 0.01))))
-        j_hi = max(j_hi, j_lo + 2)
-        width = 0.55 * st.armhole_depth
+        # The top stays below where the torso narrows toward the neck (shoulder - 3 cm):
+        # a top row inside the taper pinched the opening out of its plane. The bottom is
+        # rounded down, so that the opening is at least armhole_depth - 2 cm deep.
+        j_hi = max(2, int(np.searchsorted(z, sz.shoulder_z - 0.03 + 1e-6) - 1))
+        j_lo = int(np.searchsorted(z, z[j_hi] - (st.armhole_depth - 0.02) + 1e-6) - 1)
+        j_lo = int(np.clip(j_lo, 0, j_hi - 2))
+        # Round the armhole's sides outward to grid columns: rounding to the nearest
+        # column made its width swing with the resolution (24 cm at 300 triangles, 9 cm
+        # at 2k, where the hand no longer found the collapsed opening).
+        step = theta[1] - theta[0]
         for center in (np.pi / 2, 3 * np.pi / 2):
-            half = width / (2 * b_body)
-            i_lo = int(np.argmin(np.abs(theta - (center - half))))
-            i_hi = int(np.argmin(np.abs(theta - (center + half))))
+            half = st.armhole_width / (2 * a_body)  # at the sides the arc runs along x
+            i_lo = int(np.floor((center - half - g) / step + 1e-6))
+            i_hi = int(np.ceil((center + half - g) / step - 1e-6))
             if center - half <= g + 0.05:
                 raise ValueError(
                     f"{st.name}: the armhole reaches the open front (front_gap {st.front_gap} rad "
                     "is too wide for the armhole); narrow the gap or the armhole"
                 )
-            # Keep at least one column of cloth between the armhole and the front edge.
+            # Keep at least one column of cloth between the armhole and the front edge;
+            # an armhole pushed off the edge keeps its width toward the back.
+            front, back = max(0, 1 - i_lo), max(0, i_hi - (n_theta - 1))
+            i_lo, i_hi = i_lo - back, i_hi + front
             i_lo = int(np.clip(i_lo, 1, n_theta - 3))
             i_hi = int(np.clip(max(i_hi, i_lo + 2), i_lo + 1, n_theta - 1))
             holes.append((i_lo, i_hi, j_lo, j_hi))
@@ -303,9 +314,19 @@ def torso_garment(
     perim = np.pi * (sz.chest_half_depth + sz.chest_half_width + 2 * style.ease)
     area = perim * height * (1 - style.front_gap / np.pi)
     if style.sleeves:
-        r = 0.5 * (0.1 + sz.forearm_radius + style.cuff_ease + 0.02)
+        r_armhole = (style.armhole_width + style.armhole_depth) / np.pi  # rectangle's perimeter
+        r = 0.5 * (r_armhole + sz.forearm_radius + style.cuff_ease + 0.02)
         area += 2 * 2 * np.pi * r * style.sleeve_fraction * sz.arm_length
     h = _spacing(area, target_triangles)
+    g = _torso_garment(style, sz, h)
+    if abs(g.n_triangles - target_triangles) > 0.1 * target_triangles:
+        # The estimate missed (openings, rounding): one correction of the spacing.
+        g = _torso_garment(style, sz, h * float(np.sqrt(g.n_triangles / target_triangles)))
+    return g
+
+
+def _torso_garment(style: TorsoStyle, sz: GarmentSizing, h: float) -> Garment:
+    """A torso garment at grid spacing ``h`` (m)."""
     verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h)
     n_torso = len(verts)
     features: dict[str, Feature] = {}

@@ -80,7 +80,9 @@ class GripYield:
 MATERIALS = {
     "cotton": Material("cotton", 0.15, 60.0, 0.1, 0.5, 0.2),
     "denim": Material("denim", 0.35, 120.0, 0.1, 0.2, 0.6),
-    "terry": Material("terry", 0.30, 100.0, 0.1, 0.1, 0.6),
+    # terry: friction 0.3 (was 0.6): with 0.6 the 2k robe's sleeve caught on the forearm
+    # and came off the arm at the end of the helper's Drag (docs/soft-grip-experiment.md)
+    "terry": Material("terry", 0.30, 100.0, 0.1, 0.1, 0.3),
 }
 
 

@@ -260,3 +260,19 @@ def test_sleeve_is_a_tube_named_like_a_left_sleeve():
     cuff = g.vertices[g.features["left_cuff"].vertices]
     assert np.allclose(armhole[:, 0], 0.0) and np.allclose(cuff[:, 0], 0.5)
     assert abs(g.n_triangles - 400) / 400 < 0.25
+
+
+@pytest.mark.parametrize("kind", ["robe", "jacket", "vest"])
+def test_armholes_are_as_wide_at_every_resolution(sizing, kind):
+    # The armhole's sides are rounded outward to grid columns. Rounded to the nearest
+    # column, the robe's armhole was 24 cm wide at 300 triangles and 9 cm at 2k, where
+    # it collapsed and the hand did not find it (issue 4).
+    from sim.garments import JACKET, ROBE, VEST
+
+    want = {"robe": ROBE, "jacket": JACKET, "vest": VEST}[kind].armhole_width
+    for target in (300, 800, 2000, 8000):
+        g = make_garment(kind, sizing, target)
+        for side in ("left", "right"):
+            xy = g.vertices[g.feature(f"{side}_armhole").vertices, :2]
+            chord = np.linalg.norm(xy[:, None] - xy[None], axis=2).max()
+            assert chord > 0.9 * want, (target, side, chord)  # a chord of the arc
