@@ -299,22 +299,19 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                 raise _err(
                     sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}"
                 )
-        for key in ("feature", "toward"):
+        for key, kind, known in (
+            ("feature", "feature", m.garment.features),
+            ("toward", "feature", m.garment.features),
+            ("side", "region", m.garment.regions),
+            ("inside", "region", m.garment.regions),
+        ):
             name = act.get(key)
-            if name is not None and name not in m.garment.features:
+            if name is not None and name not in known:
                 raise _err(
                     sc,
                     f"{where}.{key}",
-                    f"garment {m.garment.name!r} has no feature {name!r}; "
-                    f"expected one of: {', '.join(sorted(m.garment.features))}",
-                )
-        for key in ("side", "inside"):
-            region = act.get(key)
-            if region is not None and region not in m.garment.regions:
-                raise _err(
-                    sc,
-                    f"{where}.{key}",
-                    f"garment {m.garment.name!r} has no region {region!r}; expected one of: {', '.join(sorted(m.garment.regions))}",
+                    f"garment {m.garment.name!r} has no {kind} {name!r}; "
+                    f"expected one of: {', '.join(sorted(known))}",
                 )
         for body in act.get("along") or ():
             if body not in set(m.human.tree.bodies):

@@ -175,7 +175,6 @@ def limbs_as_cut(human, garment, limbs=MEASURED_AS_CUT, samples: int = 48) -> di
 
 
 def limb_dressed(
-    limb: str,
     fraction: float,
     end_beyond: float,
     end_from_proximal: float = 0.0,
@@ -194,11 +193,11 @@ def limb_dressed(
 
     Example:
         >>> cut = {"fraction": 0.25, "span": [0.5, 0.75], "end_from_proximal_m": 0.30}
-        >>> limb_dressed("left_leg", 0.25, -0.5, 0.28, cut, cut_covered=0.9)
+        >>> limb_dressed(0.25, -0.5, 0.28, cut, cut_covered=0.9)  # a leg of shorts
         True
-        >>> limb_dressed("left_leg", 0.25, -0.5, 0.10, cut, cut_covered=0.9)  # bunched up
+        >>> limb_dressed(0.25, -0.5, 0.10, cut, cut_covered=0.9)  # bunched up at the hip
         False
-        >>> limb_dressed("left_arm", 0.25, 0.0)
+        >>> limb_dressed(0.25, 0.0)  # an arm a quarter in
         False
     """
     if as_cut is not None:
@@ -234,7 +233,6 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     frame_q = hq[np.clip(np.searchsorted(ht, times - 1e-9), 0, len(hq) - 1)]
     out: dict = {"limbs": {}, "history": {"times": np.round(times, 4).tolist()}}
     edges = garment.edges()
-    as_cut_all = getattr(models, "limbs_as_cut", None) or {}
     dressed_limbs = []
     for limb, (region, opening, end, chain) in LIMBS.items():
         if region not in garment.regions or end not in garment.features:
@@ -253,11 +251,11 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         end_beyond = float((end_pts.mean(axis=0) - distal) @ axis)
         end_from_proximal = end_along_limb(pts, end_pts)
         frac = hist[-1]
-        as_cut = as_cut_all.get(limb) if limb in MEASURED_AS_CUT else None
+        as_cut = models.limbs_as_cut.get(limb)  # legs only (MEASURED_AS_CUT)
         covered = 0.0
         if as_cut is not None:
             covered = dressed_fraction(pts, final, tube, span=tuple(as_cut["span"]))
-        ok = limb_dressed(limb, frac, end_beyond, end_from_proximal, as_cut, covered)
+        ok = limb_dressed(frac, end_beyond, end_from_proximal, as_cut, covered)
         out["limbs"][limb] = {
             "dressed_fraction": round(frac, 3),
             "max_dressed_fraction": round(max(hist), 3),

@@ -408,18 +408,12 @@ def _recorded() -> dict:
         ).stdout.strip()
     except (OSError, subprocess.SubprocessError):
         commit = ""
-    try:
-        from importlib.metadata import version
-
-        pybullet = version("pybullet")
-    except Exception:  # noqa: BLE001 - informative only
-        pybullet = ""
     return {
         "date": time.strftime("%Y-%m-%d %H:%M:%S"),
         "commit": commit or None,
         "platform": platform.platform(),
         "python": platform.python_version(),
-        "pybullet": pybullet or None,
+        "pybullet": _version("pybullet"),
         "numpy": _version("numpy"),
         "blas_kernels": blas_kernels(),
     }

@@ -129,7 +129,7 @@ def _leg_verdicts(human, shorts, as_cut, shift, x=0.0, yaw=0.0):
         covered = M.dressed_fraction(pts, placed.vertices, tube, span=as_cut[limb]["span"])
         end_pts = placed.vertices[placed.features[end].vertices]
         along = M.end_along_limb(pts, end_pts)
-        out[limb] = M.limb_dressed(limb, frac, -1.0, along, as_cut[limb], covered)
+        out[limb] = M.limb_dressed(frac, -1.0, along, as_cut[limb], covered)
     return out
 
 
@@ -155,6 +155,6 @@ def test_shorts_left_at_the_knees_or_held_beside_the_person_dress_no_leg(shorts_
 
 
 def test_an_arm_keeps_the_whole_limb_rule():
-    assert M.limb_dressed("left_arm", 0.72, -0.05)
-    assert not M.limb_dressed("left_arm", 0.65, 0.0)
-    assert not M.limb_dressed("left_arm", 0.9, -0.2)  # cuff far up the forearm
+    assert M.limb_dressed(0.72, -0.05)
+    assert not M.limb_dressed(0.65, 0.0)
+    assert not M.limb_dressed(0.9, -0.2)  # cuff far up the forearm
