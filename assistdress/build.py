@@ -106,6 +106,10 @@ def build_models(sc: Scenario) -> Models:
             assistant = get_robot(a.robot)
         except KeyError as exc:
             raise _err(sc, "[assistant].robot", exc.args[0]) from None
+        try:
+            assistant = get_robot(a.robot, a.tool)
+        except KeyError as exc:
+            raise _err(sc, "[assistant].tool", exc.args[0]) from None
         assistant_q0 = assistant.home.copy()
         if a.home_deg is not None:
             if len(a.home_deg) != assistant.n:
@@ -171,11 +175,16 @@ def build_models(sc: Scenario) -> Models:
     )
     if robot_holds:
         mass = garment.area() * material.mass_per_area
-        if mass > assistant.payload_kg:
+        tool = (
+            f" and its {assistant.tool} {assistant.tool_mass_kg:.2f} kg"
+            if assistant.tool_mass_kg
+            else ""
+        )
+        if mass + assistant.tool_mass_kg > assistant.payload_kg:
             raise _err(
                 sc,
                 "[garment].material",
-                f"the {garment.name} weighs {mass:.2f} kg in {material.name}; the "
+                f"the {garment.name} weighs {mass:.2f} kg in {material.name}{tool}; the "
                 f"{a.robot} that holds it carries at most {assistant.payload_kg:g} kg "
                 "(choose a lighter material or garment)",
             )
@@ -275,9 +284,12 @@ def effectors_for(model) -> dict[str, Effector]:
             e = model.end_effector(name)
             out[name] = Effector(name, e.link, e.center, e.tip, e.parent_joint_link)
         return out
-    center = model.tool_offset[:3, 3]
-    tip = center + model.tool_offset[:3, 2] * 0.02
-    return {"tool": Effector("tool", model.tool_link, center, tip, model.tool_link)}
+    out = {}
+    for name, local in model.grip_points:  # a gripper's centre; a hanger's clamps too
+        center = (model.tool_offset @ np.array([*local, 1.0]))[:3]
+        tip = center + model.tool_offset[:3, 2] * 0.02
+        out[name] = Effector(name, model.tool_link, center, tip, model.tool_link)
+    return out
 
 
 def _check_actions(sc: Scenario, m: Models) -> None:

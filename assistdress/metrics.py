@@ -300,15 +300,19 @@ def _assistant_metrics(ctx, traj: dict, human_frame_q) -> dict:
     q = np.array(traj["assistant"]["positions"])
     t = np.array(traj["assistant"]["times"])
     hq = np.array(traj["human"]["positions"])
-    effs = list(a.effectors)
-    tool = "tool" if "tool" in a.effectors else effs[0]
-    tool_pos = np.array([a.effector_position(tool, qi) for qi in q])
+    # A robot: every grip point of its tool (a hanger's clamps too); a helper: its left hand.
+    names = list(a.effectors) if a.is_robot else [next(iter(a.effectors))]
     head = np.array([h.effector_position("head", qi) for qi in hq])
-    n = min(len(tool_pos), len(head))
-    gap = np.linalg.norm(tool_pos[:n] - head[:n], axis=1)
-    speeds = tool_speeds(t, tool_pos) if len(t) > 1 else np.zeros(1)
+    speeds, gaps = [np.zeros(1)], []
+    for name in names:
+        pos = np.array([a.effector_position(name, qi) for qi in q])
+        n = min(len(pos), len(head))
+        gaps.append(np.linalg.norm(pos[:n] - head[:n], axis=1))
+        if len(t) > 1:
+            speeds.append(tool_speeds(t, pos))
+    speeds, gap = np.concatenate(speeds), np.concatenate(gaps)
     return {
-        "effector": tool,
+        "effector": ", ".join(names),
         "peak_tool_speed_mps": round(float(speeds.max()), 4),
         "closest_to_head_m": round(float(gap.min()), 4),
     }

@@ -410,4 +410,5 @@ def _write_robot_trajectory(folder: Path, robot, data: dict) -> None:
         data["positions"],
         model=robot,
         source="assistant trajectory",
+        tool=robot.tool,
     ).save(folder / "assistant_trajectory.json")

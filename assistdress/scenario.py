@@ -162,6 +162,7 @@ class HumanSpec:
     yaw_deg: float = 0.0
     seat_height_m: float = 0.45
     start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
+    tool: str | None = None  # a robot's tool (its default when None): "gripper", "hanger"
 
 
 @dataclass(frozen=True)
@@ -186,6 +187,7 @@ class AssistantSpec:
     mass_kg: float = 70.0
     home_deg: tuple[float, ...] | None = None
     start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
+    tool: str | None = None  # a robot's tool (its default when None): "gripper", "hanger"
 
 
 @dataclass(frozen=True)
@@ -397,6 +399,9 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         raise ScenarioError(
             f"{file}: [assistant]: kind = 'robot' needs robot = 'ur5e' or 'open-manipulator-x'"
         )
+    tool = a.get("tool", str, None)
+    if tool is not None and akind != "robot":
+        raise a.err("tool", "no tool: only a robot assistant carries one", tool)
     home = a.get("home_deg", list, None)
     if home is not None and not all(isinstance(x, int | float) for x in home):
         raise a.err("home_deg", "a list of joint angles in degrees", home)
@@ -409,6 +414,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         mass_kg=a.number("mass_kg", 70.0, 10, 300),
         home_deg=tuple(float(x) for x in home) if home is not None else None,
         start_reach=_reach(a),
+        tool=tool,
     )
     am = a.table("motion")
     am.where = "[assistant.motion]"

@@ -86,11 +86,16 @@ def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.Argument
 def _setup(args: argparse.Namespace):
     from hw.monitor import MonitorConfig, RunMonitor
     from hw.safety import CartesianLimits, SafetyEnvelope
-    from hw.trajectory import Trajectory
+    from hw.trajectory import Trajectory, TrajectoryError
     from robots import get_robot
 
     model = get_robot(args.robot)
     traj = Trajectory.load(args.trajectory, model)
+    if traj.tool != model.tool:  # the file names the tool; its clamps are checked too
+        try:
+            model = get_robot(args.robot, traj.tool)
+        except KeyError as exc:
+            raise TrajectoryError(traj.source, f'key "tool": {exc.args[0]}') from None
     envelope = SafetyEnvelope.from_model(
         model, cartesian=CartesianLimits(tool_speed_max_m_s=args.tool_speed_max)
     )

@@ -297,14 +297,19 @@ def _check_cartesian(
     traj: Trajectory, model: ArmModel, cart: CartesianLimits, note: str
 ) -> dict[str, float | None]:
     src, t, q = traj.source, traj.times, traj.positions
-    tool = np.array([model.tool_pose(row)[:3, 3] for row in q])
-    speed = np.linalg.norm(np.diff(tool, axis=0), axis=1) / np.diff(t)
+    # Every point of the tool that holds cloth (a hanger's two clamps, not only its middle).
+    points_of = getattr(model, "grip_point_positions", None)
+    tool = np.array(
+        [points_of(row) if points_of else model.tool_pose(row)[None, :3, 3] for row in q]
+    )  # (k, g, 3)
+    point_speed = np.linalg.norm(np.diff(tool, axis=0), axis=2) / np.diff(t)[:, None]
     if cart.speed_zone is not None:
         mid = 0.5 * (tool[1:] + tool[:-1])
-        in_zone = cart.speed_zone.depth(mid) >= 0
+        in_zone = (cart.speed_zone.depth(mid.reshape(-1, 3)) >= 0).reshape(point_speed.shape)
     else:
-        in_zone = np.ones(speed.shape, bool)
-    capped = np.where(in_zone, speed, 0.0)
+        in_zone = np.ones(point_speed.shape, bool)
+    speed = point_speed.max(axis=1)
+    capped = np.where(in_zone, point_speed, 0.0).max(axis=1)
     over = np.flatnonzero(capped > cart.tool_speed_max_m_s * (1 + _REL_TOL))
     if over.size:
         i = int(over[0])
@@ -315,7 +320,7 @@ def _check_cartesian(
     if cart.keep_out:
         clearance = np.inf
         for i, row in enumerate(q):
-            pts = np.vstack([model.link_points(row), tool[i][None, :]])
+            pts = np.vstack([model.link_points(row), tool[i]])
             for vol in cart.keep_out:
                 d = vol.depth(pts) + cart.margin_m
                 deepest = float(d.max())

@@ -95,6 +95,8 @@ class Trajectory:
         times: shape (n,), seconds, strictly increasing.
         positions: shape (n, joints), radians.
         source: where it was loaded from (used in error messages).
+        tool: the tool the arm carries (``"gripper"``, ``"hanger"``); the file's optional
+            ``"tool"`` key, written only for a tool other than the gripper.
     """
 
     robot: str
@@ -102,6 +104,7 @@ class Trajectory:
     times: np.ndarray
     positions: np.ndarray
     source: str = "<arrays>"
+    tool: str = "gripper"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "joint_names", tuple(str(n) for n in self.joint_names))
@@ -127,6 +130,7 @@ class Trajectory:
         *,
         model: JointModel | None = None,
         source: str = "<arrays>",
+        tool: str = "gripper",
     ) -> Trajectory:
         """Build and validate a trajectory from arrays.
 
@@ -137,6 +141,7 @@ class Trajectory:
             positions: (n, joints) radians.
             model: if given, joint names and position limits are checked against it.
             source: name used in error messages.
+            tool: the tool the arm carries.
 
         Raises:
             TrajectoryError: naming the sample, the joint and what was expected.
@@ -146,7 +151,7 @@ class Trajectory:
             q = np.asarray(positions, dtype=float)
         except (TypeError, ValueError) as exc:
             raise TrajectoryError(source, f"times and positions must be numbers ({exc})") from None
-        traj = cls(robot, tuple(joint_names), t, q, source)
+        traj = cls(robot, tuple(joint_names), t, q, source, tool)
         if model is not None:
             check_against_model(traj, model)
         return traj
@@ -158,7 +163,7 @@ class Trajectory:
         Args:
             path: a JSON file in the ``assistdress.trajectory/1`` format.
             model: the robot model to validate against; by default
-                ``robots.get_robot(<the file's "robot">)``.
+                ``robots.get_robot(<the file's "robot">, <its "tool">)``.
 
         Raises:
             TrajectoryError: naming the file, the sample, the joint and the limit.
@@ -180,6 +185,9 @@ class Trajectory:
                 raise TrajectoryError(source, f'missing key "{key}"')
         if not isinstance(data["robot"], str):
             raise TrajectoryError(source, 'key "robot": expected a string')
+        tool = data.get("tool", "gripper")
+        if not isinstance(tool, str):
+            raise TrajectoryError(source, 'key "tool": expected a string')
         names = data["joint_names"]
         if not isinstance(names, list) or not all(isinstance(n, str) for n in names):
             raise TrajectoryError(source, 'key "joint_names": expected a list of strings')
@@ -192,13 +200,20 @@ class Trajectory:
                 model = get_robot(data["robot"])
             except KeyError as exc:
                 raise TrajectoryError(source, f'key "robot": {exc.args[0]}') from None
-        return cls.from_arrays(data["robot"], names, times, positions, model=model, source=source)
+            try:
+                model = get_robot(data["robot"], tool)
+            except KeyError as exc:
+                raise TrajectoryError(source, f'key "tool": {exc.args[0]}') from None
+        return cls.from_arrays(
+            data["robot"], names, times, positions, model=model, source=source, tool=tool
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-ready dictionary of this trajectory."""
-        return {
-            "format": FORMAT,
-            "robot": self.robot,
+        out = {"format": FORMAT, "robot": self.robot}
+        if self.tool != "gripper":
+            out["tool"] = self.tool
+        return out | {
             "joint_names": list(self.joint_names),
             "times": [float(t) for t in self.times],
             "positions": [[float(v) for v in row] for row in self.positions],

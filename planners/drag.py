@@ -105,13 +105,19 @@ class Drag(FollowPath):
         keys = []
         saved = a.q.copy()
         try:
+            dropped = 0
             for node in waypoints:
-                q = solve_keyframe(
-                    a,
-                    active,
-                    [PositionTarget(eff.link, eff.center, node), *holds],
-                    obstacles=obstacles,
-                )
+                goal = PositionTarget(eff.link, eff.center, node)
+                try:
+                    q = solve_keyframe(a, active, [goal, *holds], obstacles=obstacles)
+                except RuntimeError:
+                    if not a.is_robot or not holds:
+                        raise
+                    # A robot's holds are soft pulls on the other clamps of its tool: where
+                    # they make the node unreachable (a hanger's far end near the head),
+                    # the node comes first.
+                    q = solve_keyframe(a, active, [goal], obstacles=obstacles)
+                    dropped += 1
                 keys.append(q)
                 a.q = q  # warm-start the next keyframe from this one
         finally:
@@ -123,6 +129,7 @@ class Drag(FollowPath):
             "nodes_ahead": len(nodes),
             "holding_still": [np.round(h.target, 3).tolist() for h in holds],
             "held_drift_m": held_drift(a, path, holds),
+            "holds_dropped_at_nodes": dropped,
             "nodes": [np.round(n, 3).tolist() for n in nodes],
             "legs": methods,
         }

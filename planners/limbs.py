@@ -41,6 +41,10 @@ def reaching_joints(actor, effector: str) -> list[str]:
     return active
 
 
+# Weight (per m^2) of the soft pull that keeps a robot's other held clamps in place.
+ROBOT_HOLD_WEIGHT = 200.0
+
+
 def holding_still(ctx, actor, effector: str, active: list[str]):
     """Keep ``actor``'s other holding hands where they are while ``effector`` moves.
 
@@ -53,6 +57,20 @@ def holding_still(ctx, actor, effector: str, active: list[str]):
     """
     from planners.ik import PositionTarget
 
+    if actor.is_robot:
+        # The other clamps of one rigid tool (a hanger) cannot stay put while this one
+        # moves: each is pulled softly toward where it is, so the tool turns about it as
+        # far as the move allows instead of swinging the cloth it holds.
+        return [], [
+            PositionTarget(
+                actor.effector(name).link,
+                actor.effector(name).center,
+                actor.effector_position(name),
+                weight=ROBOT_HOLD_WEIGHT,
+            )
+            for who, name in ctx.grips
+            if who == actor.name and name != effector
+        ]
     if not any(j in active for j in spine_joints(actor.tree)):
         return [], []
     joints, targets = [], []
@@ -170,7 +188,8 @@ def smooth_rest_to_rest(
     corners of the planned polyline by little), and the spline parameter follows a
     minimum-jerk time law. The duration is the path's own or longer: long enough that
     joint velocity, acceleration and jerk stay within ``fraction`` of the limits, and,
-    with ``point_at``, that the point (the tool) stays under ``max_point_speed``.
+    with ``point_at``, that the point (the tool; or each of the points it returns, shape
+    (p, 3): a hanger's clamps) stays under ``max_point_speed``.
 
     Returns:
         The new path sampled at ``rate_hz`` and the peaks it reaches (velocity,
@@ -207,8 +226,8 @@ def smooth_rest_to_rest(
             "point_speed_mps": 0.0,
         }
         if point_at is not None:
-            pts = np.array([point_at(qi) for qi in q])
-            out["point_speed_mps"] = float(np.linalg.norm(np.diff(pts, axis=0), axis=1).max() / dt)
+            pts = np.array([np.atleast_2d(point_at(qi)) for qi in q])  # (k, points, 3)
+            out["point_speed_mps"] = float(np.linalg.norm(np.diff(pts, axis=0), axis=2).max() / dt)
         return out
 
     duration = max(path.duration, 0.2)

@@ -27,13 +27,13 @@ class FollowPath(Action):
     def start(self, ctx) -> None:
         self.actor, self.path = self.plan(ctx)
         if self.actor.is_robot:  # smooth rest-to-rest moves, a slow tool
-            a, eff = self.actor, self.param("effector")
+            a = self.actor  # every grip point of its tool (a hanger's clamps) stays slow
             self.path, peaks = smooth_rest_to_rest(
                 self.path,
                 a.tree.max_velocity,
                 a.model.max_acceleration,
                 a.model.max_jerk,
-                point_at=lambda q: a.effector_position(eff, q),
+                point_at=lambda q: np.array([a.effector_position(e, q) for e in a.effectors]),
                 max_point_speed=ROBOT_TOOL_SPEED_MPS,
             )
             self.record.details["planned_peaks"] = {k: round(v, 3) for k, v in peaks.items()}
@@ -48,6 +48,13 @@ class FollowPath(Action):
         return False
 
 
+# Clearances (m) a keyframe asks for, tried in turn while the solve ends in collision: a
+# start pose that already touches (a hand that Align left 0.2 mm from the back) can leave
+# SLSQP stuck at its iteration cap under the larger one (measured: 6.7 mm of overlap at
+# 5 mm clearance, a clean keyframe at 2 mm).
+KEYFRAME_CLEARANCES_M = (0.005, 0.002, 2e-4)
+
+
 def solve_keyframe(actor, active, targets, exact: bool = True, **kwargs) -> np.ndarray:
     """A collision-free IK keyframe (Eq. 1) with a few mm of clearance so RRT can start there.
 
@@ -60,8 +67,11 @@ def solve_keyframe(actor, active, targets, exact: bool = True, **kwargs) -> np.n
     """
     from planners.ik import CollisionFreeIK, nearest_turn
 
-    ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=0.005)
-    res = ik.solve(actor.q, active, targets, **kwargs)
+    for clearance in KEYFRAME_CLEARANCES_M:
+        ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=clearance)
+        res = ik.solve(actor.q, active, targets, **kwargs)
+        if res.max_penetration <= 1e-3:
+            break
     if res.max_penetration > 1e-3:
         raise RuntimeError(f"no collision-free keyframe: {res.message}")
     if exact and not res.success and res.position_error > 0.03:

@@ -14,7 +14,7 @@ Sources:
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 import numpy as np
@@ -40,6 +40,11 @@ class RobotModel:
         controller_rate_hz: the controller's command rate.
         reach_m, payload_kg: from the data sheet.
         servo_ids: Dynamixel bus ids, one per joint (empty for other robots).
+        tool: which tool the arm carries (``"gripper"``, or ``"hanger"`` for the UR5e).
+        tool_mass_kg: mass of a tool beyond the arm's own gripper (counts against the
+            payload).
+        grip_points: named points in the tool frame that hold cloth: ``tool`` (the tool
+            centre) for a gripper; a hanger's two clamps as well.
     """
 
     name: str
@@ -54,6 +59,9 @@ class RobotModel:
     payload_kg: float
     servo_ids: tuple[int, ...] = ()
     description: str = ""
+    tool: str = "gripper"
+    tool_mass_kg: float = 0.0
+    grip_points: tuple[tuple[str, tuple[float, float, float]], ...] = (("tool", (0.0, 0.0, 0.0)),)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     @property
@@ -80,6 +88,12 @@ class RobotModel:
         """4x4 tool frame (base frame unless ``base`` is given)."""
         return self.tree.fk(q, base)[self.tool_link] @ self.tool_offset
 
+    def grip_point_positions(self, q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
+        """Every grip point (see ``grip_points``) for pose ``q``, shape (g, 3)."""
+        T = self.tool_pose(q, base)
+        local = np.array([p for _, p in self.grip_points], dtype=float)
+        return local @ T[:3, :3].T + T[:3, 3]
+
     def link_points(self, q: np.ndarray, base: np.ndarray | None = None) -> np.ndarray:
         """Points along the arm (capsule ends and the tool), shape (k, 3), for keep-out checks."""
         T = self.tree.fk(q, base)
@@ -88,7 +102,8 @@ class RobotModel:
             for c in link.capsules:
                 for p in (c.a, c.b):
                     pts.append(T[k, :3, :3] @ np.array(p) + T[k, :3, 3])
-        pts.append((T[self.tool_link] @ self.tool_offset)[:3, 3])
+        tool = T[self.tool_link] @ self.tool_offset
+        pts += [tool[:3, :3] @ np.array(p) + tool[:3, 3] for _, p in self.grip_points]
         return np.array(pts)
 
     @cached_property
@@ -110,8 +125,49 @@ def _spheres_along(a, b, radius: float, count: int):
     )
 
 
-def ur5e(tool_length: float = 0.15) -> RobotModel:
-    """Universal Robots UR5e with a parallel gripper ``tool_length`` metres past the flange."""
+# The hanger tool: a bar across the tool, a clamp at each end, like a coat hanger that
+# holds a robe open by both shoulders (what a helper does with two hands). Its width is
+# the distance between the robe's armhole tops (0.50-0.52 m at every resolution); a
+# 16 mm carbon tube with two small clamps weighs about 80 g, counted against the payload.
+HANGER_WIDTH_M = 0.5
+HANGER_RADIUS_M = 0.015
+HANGER_MASS_KG = 0.08
+
+
+def _with_hanger(link: Link, tool_offset: np.ndarray) -> Link:
+    """``link`` carrying the hanger's bar along the tool frame's y axis (link frame)."""
+    w, r = HANGER_WIDTH_M / 2, HANGER_RADIUS_M
+    a, b = (tuple(float(v) for v in (tool_offset @ [0.0, s, 0.0, 1.0])[:3]) for s in (-w, w))
+    return replace(
+        link,
+        capsules=link.capsules + (Capsule(a, b, r),),
+        spheres=link.spheres + _spheres_along(a, b, r, int(2 * w / r) + 1),
+    )
+
+
+def _tool_facts(tool: str) -> dict:
+    """The RobotModel fields that follow from the tool."""
+    if tool != "hanger":
+        return {"tool": tool}
+    return {
+        "tool": tool,
+        "tool_mass_kg": HANGER_MASS_KG,
+        "grip_points": (
+            ("tool", (0.0, 0.0, 0.0)),
+            ("left_clamp", (0.0, HANGER_WIDTH_M / 2, 0.0)),
+            ("right_clamp", (0.0, -HANGER_WIDTH_M / 2, 0.0)),
+        ),
+    }
+
+
+def ur5e(tool_length: float = 0.15, tool: str = "gripper") -> RobotModel:
+    """Universal Robots UR5e with a tool ``tool_length`` metres past the flange.
+
+    ``tool`` is ``"gripper"`` (a parallel gripper: one grip point, ``tool``) or
+    ``"hanger"`` (a bar of :data:`HANGER_WIDTH_M` across the tool frame's y axis with a
+    clamp at each end: grip points ``left_clamp`` (+y), ``right_clamp`` (-y) and ``tool``
+    at its middle).
+    """
     d = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
     a = [0.0, -0.425, -0.3922, 0.0, 0.0, 0.0]
     alpha = [np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0]
@@ -131,6 +187,8 @@ def ur5e(tool_length: float = 0.15) -> RobotModel:
         if i == 5:  # the gripper extends the last link
             end = (0.0, 0.0, d[i] + tool_length)
         n_sph = max(2, int(np.ceil(np.linalg.norm(end) / radii[i])) + 1)
+        capsules = (Capsule((0.0, 0.0, 0.0), end, radii[i]),)
+        spheres = _spheres_along((0, 0, 0), end, radii[i], n_sph)
         links.append(
             Link(
                 name=names[i],
@@ -140,11 +198,14 @@ def ur5e(tool_length: float = 0.15) -> RobotModel:
                 lower=-2 * np.pi,
                 upper=2 * np.pi,
                 max_velocity=np.pi,
-                capsules=(Capsule((0.0, 0.0, 0.0), end, radii[i]),),
-                spheres=_spheres_along((0, 0, 0), end, radii[i], n_sph),
+                capsules=capsules,
+                spheres=spheres,
             )
         )
         origin = _dh_fixed(d[i], a[i], alpha[i])
+    tool_offset = transform(None, (0, 0, d[5] + tool_length))
+    if tool == "hanger":
+        links[5] = _with_hanger(links[5], tool_offset)
     tree = KinematicTree(
         links, base_name="ur5e_base", base_capsules=(Capsule((0, 0, 0), (0, 0, 0.09), 0.075),)
     )
@@ -152,7 +213,7 @@ def ur5e(tool_length: float = 0.15) -> RobotModel:
         name="ur5e",
         tree=tree,
         tool_link=5,
-        tool_offset=transform(None, (0, 0, d[5] + tool_length)),
+        tool_offset=tool_offset,
         home=np.array([0.0, -np.pi / 2, np.pi / 2, -np.pi / 2, -np.pi / 2, 0.0]),
         max_acceleration=np.full(6, 40.0),
         max_jerk=np.full(6, 400.0),
@@ -160,11 +221,14 @@ def ur5e(tool_length: float = 0.15) -> RobotModel:
         reach_m=0.85,
         payload_kg=5.0,
         description="Universal Robots UR5e (e-Series), DH parameters from Universal Robots",
+        **_tool_facts(tool),
     )
 
 
-def open_manipulator_x() -> RobotModel:
-    """ROBOTIS OpenMANIPULATOR-X: four XM430-W350-T joints and a gripper."""
+def open_manipulator_x(tool: str = "gripper") -> RobotModel:
+    """ROBOTIS OpenMANIPULATOR-X: four XM430-W350-T joints and a gripper (``tool =
+    "gripper"``) or a hanger (see :func:`ur5e`; its bar lies along the pitch axes, so it
+    stays level)."""
     offsets = [(0.012, 0.0, 0.017), (0.0, 0.0, 0.0595), (0.024, 0.0, 0.128), (0.124, 0.0, 0.0)]
     axes = [Z, Y, Y, Y]
     # ROBOTIS's open_manipulator_x joint limits, as fractions of pi.
@@ -188,6 +252,9 @@ def open_manipulator_x() -> RobotModel:
         )
         for i in range(4)
     ]
+    tool_offset = transform(None, (0.126, 0.0, 0.0))
+    if tool == "hanger":
+        links[3] = _with_hanger(links[3], tool_offset)
     tree = KinematicTree(
         links, base_name="omx_base", base_capsules=(Capsule((0, 0, 0), (0, 0, 0.017), 0.03),)
     )
@@ -195,7 +262,7 @@ def open_manipulator_x() -> RobotModel:
         name="open-manipulator-x",
         tree=tree,
         tool_link=3,
-        tool_offset=transform(None, (0.126, 0.0, 0.0)),
+        tool_offset=tool_offset,
         home=np.zeros(4),
         max_acceleration=np.full(4, 10.0),
         max_jerk=np.full(4, 100.0),
@@ -204,6 +271,7 @@ def open_manipulator_x() -> RobotModel:
         payload_kg=0.5,
         servo_ids=(11, 12, 13, 14),
         description="ROBOTIS OpenMANIPULATOR-X (XM430-W350-T), kinematics from the ROBOTIS e-Manual",
+        **_tool_facts(tool),
     )
 
 
@@ -215,15 +283,22 @@ def robot_names() -> tuple[str, ...]:
     return tuple(_FACTORIES)
 
 
-def get_robot(name: str) -> RobotModel:
-    """The robot model called ``name``.
+# The tools each robot can carry (the first is its default).
+TOOLS = {"ur5e": ("gripper", "hanger"), "open-manipulator-x": ("gripper", "hanger")}
+
+
+def get_robot(name: str, tool: str | None = None) -> RobotModel:
+    """The robot model called ``name``, carrying ``tool`` (its default when None).
 
     Raises:
-        KeyError: for an unknown name, listing the known ones.
+        KeyError: for an unknown name or a tool the robot cannot carry, listing the known ones.
     """
-    try:
+    if name not in _FACTORIES:
+        raise KeyError(f"unknown robot {name!r}; expected one of: {', '.join(_FACTORIES)}")
+    if tool is None or tool == TOOLS[name][0]:
         return _FACTORIES[name]()
-    except KeyError:
+    if tool not in TOOLS[name]:
         raise KeyError(
-            f"unknown robot {name!r}; expected one of: {', '.join(_FACTORIES)}"
-        ) from None
+            f"unknown tool {tool!r} for {name}; expected one of: {', '.join(TOOLS[name])}"
+        )
+    return _FACTORIES[name](tool=tool)

@@ -344,6 +344,20 @@ def test_unknown_effector_of_a_robot_assistant():
     assert_names(error_of(text, build), "actions[1] (grip).effector", "tool", "'l_hand'")
 
 
+def test_robot_tools():
+    robot = "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nposition = [-0.8, 0, 0.8]\n"
+    text = replace("[motion]", robot + "tool = 'mop'\n[motion]")
+    assert_names(error_of(text, build), "[assistant].tool", "unknown tool 'mop'", "hanger")
+    helper = "[assistant]\nkind = 'human'\nposition = [-0.8, 0, 0]\ntool = 'hanger'\n"
+    assert_names(error_of(replace("[motion]", helper + "[motion]")), "[assistant].tool")
+    text = (
+        replace("[motion]", robot + "tool = 'hanger'\n[motion]")
+        + '\n[[actions]]\ntype = "grip"\nactor = "assistant"\n'
+        + 'effector = "l_hand"\nfeature = "collar"\n'
+    )
+    assert_names(error_of(text, build), "left_clamp", "right_clamp")
+
+
 def test_unknown_robot_and_bad_home():
     text = replace("[motion]", "[assistant]\nkind = 'robot'\nrobot = 'ur3'\n[motion]")
     assert_names(error_of(text, build), "[assistant].robot", "unknown robot 'ur3'")

@@ -82,6 +82,19 @@ def test_tool_speed_cap(omx):
     )
 
 
+def test_tool_speed_cap_applies_to_each_clamp_of_a_hanger(ur5e):
+    from robots import get_robot
+
+    hanger = get_robot("ur5e", "hanger")
+    # wrist_3 turns 2 rad in 2 s: the tool's centre stays put, the bar's ends (0.25 m out)
+    # peak near 0.4 m/s.
+    traj = smooth_move(ur5e, [0, 0, 0, 0, 0, 2.0], duration_s=2.0)
+    check_trajectory(traj, SafetyEnvelope.from_model(ur5e, cartesian=CartesianLimits()))
+    with pytest.raises(SafetyViolation) as err:
+        check_trajectory(traj, SafetyEnvelope.from_model(hanger, cartesian=CartesianLimits()))
+    assert err.value.quantity == "tool_speed"
+
+
 @pytest.mark.parametrize("shape", ["sphere", "box"])
 def test_keep_out_volume(omx, shape):
     traj = smooth_move(omx, [0.0, 0.4, 0.0, 0.0], duration_s=3.0)

@@ -39,6 +39,26 @@ def test_save_load_round_trip_is_exact_and_atomic(tmp_path, omx):
     assert json.loads(path.read_text())["format"] == FORMAT
 
 
+def test_the_tool_travels_with_the_trajectory(tmp_path):
+    from robots import get_robot
+
+    hanger = get_robot("ur5e", "hanger")
+    t = np.linspace(0, 1, 5)
+    q = hanger.home + np.outer(t, [0.1, 0, 0, 0, 0, 0])
+    Trajectory.from_arrays("ur5e", hanger.joint_names, t, q, tool="hanger").save(
+        tmp_path / "h.json"
+    )
+    assert json.loads((tmp_path / "h.json").read_text())["tool"] == "hanger"
+    assert Trajectory.load(tmp_path / "h.json").tool == "hanger"
+    Trajectory.from_arrays("ur5e", hanger.joint_names, t, q).save(tmp_path / "g.json")
+    assert "tool" not in json.loads((tmp_path / "g.json").read_text())  # the default
+    assert Trajectory.load(tmp_path / "g.json").tool == "gripper"
+    data = json.loads((tmp_path / "h.json").read_text()) | {"tool": "mop"}
+    (tmp_path / "bad.json").write_text(json.dumps(data))
+    with pytest.raises(TrajectoryError, match=r'bad\.json.*key "tool".*unknown tool \'mop\''):
+        Trajectory.load(tmp_path / "bad.json")
+
+
 def test_arrays_are_read_only(omx):
     traj = Trajectory.from_arrays(omx.name, omx.joint_names, [0, 1], np.zeros((2, 4)))
     with pytest.raises(ValueError):

@@ -306,6 +306,44 @@ def test_a_helper_leaning_into_a_drag_keeps_its_other_holding_hand_still(human):
     assert details["holding_still"] == []
 
 
+def test_a_hanger_robot_turns_its_bar_about_the_clamp_that_still_holds(human):
+    from assistdress.build import effectors_for
+    from robots import get_robot
+    from robots.models import HANGER_WIDTH_M
+
+    person = _actor(human, human.pose({"l_shoulder_abduction": 0.5}, human.standing()))
+    hanger = get_robot("ur5e", "hanger")
+    base = np.array([[1.0, 0, 0, -0.6], [0, 1, 0, 0], [0, 0, 1, 1.85], [0, 0, 0, 1]])
+    q0 = np.radians([162.6, -8.4, 111.2, -177.8, -94.5, 73.2])  # clamps behind the shoulders
+    pairs = hanger.tree.collision_pairs(hanger.home)
+
+    def plan(holding: bool):
+        robot = Actor(
+            "assistant", hanger.tree, None, base, q0.copy(), None, 0.0,
+            effectors_for(hanger), pairs, hanger,
+        )  # fmt: skip
+        ctx = DressingContext(
+            None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
+        )
+        if holding:
+            ctx.grips[("assistant", "right_clamp")] = object()
+        r0 = robot.effector_position("right_clamp")
+        drag = _drag("assistant", "left_clamp", ("l_forearm", "l_upperarm"), 0.05)
+        drag.record = SimpleNamespace(details={})
+        _, path = drag.plan(ctx)
+        end = path.poses[-1]
+        node = drag.record.details["nodes"][-1]
+        assert np.linalg.norm(robot.effector_position("left_clamp", end) - node) < 0.03
+        # The bar is rigid: the held clamp must move at least this far.
+        least = max(np.linalg.norm(np.asarray(node) - r0) - HANGER_WIDTH_M, 0.0)
+        return np.linalg.norm(robot.effector_position("right_clamp", end) - r0), least, drag
+
+    held, least, drag = plan(holding=True)
+    free, _, _ = plan(holding=False)
+    assert len(drag.record.details["holding_still"]) == 1
+    assert least <= held < free - 0.02  # the held clamp stays nearer its place than a free one
+
+
 def test_densify_splits_long_gaps_and_keeps_the_nodes():
     from planners.limbs import densify
 

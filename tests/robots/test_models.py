@@ -9,6 +9,7 @@ import pytest
 from humans import Human
 from robots import get_robot, robot_names
 from robots.kinematics import rot_axis, transform
+from robots.models import HANGER_WIDTH_M
 
 # Universal Robots' published UR5e DH table (standard DH, m and rad).
 UR5E_D = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
@@ -101,6 +102,42 @@ def test_ur5e_home_is_collision_free(ur5e):
     folded = ur5e.home.copy()
     folded[2] = np.radians(170)  # the forearm folded back into the upper arm
     assert ur5e.tree.penetration(folded, pairs) > 0.0
+
+
+def test_ur5e_hanger_holds_cloth_at_both_ends_of_its_bar(ur5e):
+    hanger = get_robot("ur5e", "hanger")
+    assert hanger.tool == "hanger" and ur5e.tool == "gripper"
+    assert [n for n, _ in hanger.grip_points] == ["tool", "left_clamp", "right_clamp"]
+    assert [n for n, _ in ur5e.grip_points] == ["tool"]
+    q = ur5e.home + np.radians([10, -20, 30, -10, 20, 45])
+    tool, left, right = hanger.grip_point_positions(q)
+    T = hanger.tool_pose(q)
+    np.testing.assert_allclose(tool, T[:3, 3])
+    np.testing.assert_allclose(np.linalg.norm(left - right), HANGER_WIDTH_M)
+    np.testing.assert_allclose(left - tool, T[:3, 1] * HANGER_WIDTH_M / 2, atol=1e-12)
+    # The same arm, the bar in its collision spheres (cloth and people collide with it).
+    np.testing.assert_allclose(hanger.tool_pose(q), ur5e.tool_pose(q))
+    assert hanger.tree.sphere_centers(hanger.tree.fk(q)).shape[0] > (
+        ur5e.tree.sphere_centers(ur5e.tree.fk(q)).shape[0] + 20
+    )
+    reach = np.linalg.norm(hanger.tree.sphere_centers(hanger.tree.fk(q)) - right, axis=1).min()
+    assert reach < 0.02  # a sphere sits on the clamp
+    pairs = hanger.tree.collision_pairs(hanger.home)
+    assert hanger.tree.penetration(hanger.home, pairs) <= 0.0
+
+
+def test_unknown_tool():
+    with pytest.raises(KeyError, match="unknown tool 'mop' for ur5e.*gripper, hanger"):
+        get_robot("ur5e", "mop")
+    with pytest.raises(KeyError, match="unknown tool 'bar' for open-manipulator-x"):
+        get_robot("open-manipulator-x", "bar")
+    assert get_robot("open-manipulator-x", "gripper").tool == "gripper"
+    # The small arm's hanger lies along its pitch axes: level whatever the pitch joints do.
+    omx = get_robot("open-manipulator-x", "hanger")
+    assert omx.tool_mass_kg > 0
+    for q in ([0.3, 0.2, -0.4, 0.5], [-0.5, -0.6, 0.8, -0.2]):
+        _, left, right = omx.grip_point_positions(np.array(q))
+        assert abs(left[2] - right[2]) < 1e-12
 
 
 # -- OpenMANIPULATOR-X --------------------------------------------------------------------
