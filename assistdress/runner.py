@@ -226,6 +226,11 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
                 timing["control_s"] += time.perf_counter() - t
                 continue
             timing["control_s"] += time.perf_counter() - t
+            if progress and getattr(action, "path", None) is not None:
+                # A robot's move can take longer than asked (its tool-speed cap).
+                progress.total += max(
+                    0.0, action.path.duration - float(spec.get("duration_s") or 0)
+                )
             log.info("t=%.3f start action %d: %s", ctx.time, ai, spec)
             while True:
                 t = time.perf_counter()
