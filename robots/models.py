@@ -125,24 +125,33 @@ def _spheres_along(a, b, radius: float, count: int):
     )
 
 
-# The hanger tool: a bar across the tool, a clamp at each end, like a coat hanger that
-# holds a robe open by both shoulders (what a helper does with two hands). Its width is
-# the distance between the robe's armhole tops (0.50-0.52 m at every resolution); a
-# 16 mm carbon tube with two small clamps weighs about 80 g, counted against the payload.
+# The hanger tool: a bar across the tool with a clip hanging from each end, like a skirt
+# hanger that holds a robe open by both shoulders (what a helper does with two hands).
+# Its width is the distance between the robe's armhole tops (0.50-0.52 m at every
+# resolution); the bar sits HANGER_DROP_M back from the clips (toward the flange) so
+# that the robe's yoke between them hangs free, as between two hands. A 16 mm carbon
+# tube with two clips weighs about 80 g, counted against the payload.
 HANGER_WIDTH_M = 0.5
+HANGER_DROP_M = 0.12
 HANGER_RADIUS_M = 0.015
+HANGER_CLIP_RADIUS_M = 0.008
 HANGER_MASS_KG = 0.08
 
 
 def _with_hanger(link: Link, tool_offset: np.ndarray) -> Link:
-    """``link`` carrying the hanger's bar along the tool frame's y axis (link frame)."""
-    w, r = HANGER_WIDTH_M / 2, HANGER_RADIUS_M
-    a, b = (tuple(float(v) for v in (tool_offset @ [0.0, s, 0.0, 1.0])[:3]) for s in (-w, w))
-    return replace(
-        link,
-        capsules=link.capsules + (Capsule(a, b, r),),
-        spheres=link.spheres + _spheres_along(a, b, r, int(2 * w / r) + 1),
-    )
+    """``link`` carrying the hanger (link frame): the bar along the tool frame's y axis,
+    ``HANGER_DROP_M`` back along its z axis, and a clip from each end down to its grip point."""
+    w, r, c = HANGER_WIDTH_M / 2, HANGER_RADIUS_M, HANGER_CLIP_RADIUS_M
+
+    def at(y: float, z: float) -> tuple[float, float, float]:
+        return tuple(float(v) for v in (tool_offset @ [0.0, y, z, 1.0])[:3])
+
+    capsules = [Capsule(at(-w, -HANGER_DROP_M), at(w, -HANGER_DROP_M), r)]
+    spheres = _spheres_along(at(-w, -HANGER_DROP_M), at(w, -HANGER_DROP_M), r, int(2 * w / r) + 1)
+    for y in (-w, w):
+        capsules.append(Capsule(at(y, -HANGER_DROP_M), at(y, 0.0), c))
+        spheres += _spheres_along(at(y, -HANGER_DROP_M), at(y, 0.0), c, int(HANGER_DROP_M / c) + 1)
+    return replace(link, capsules=link.capsules + tuple(capsules), spheres=link.spheres + spheres)
 
 
 def _tool_facts(tool: str) -> dict:

@@ -58,6 +58,27 @@ def test_dry_run_refuses_a_trajectory_over_the_tool_speed_cap(tmp_path, capsys):
     assert "tool_speed" in capsys.readouterr().err
 
 
+def test_dry_run_checks_each_clip_of_a_hanger_the_file_names(tmp_path, capsys):
+    import numpy as np
+
+    from hw.cli import _setup
+    from hw.safety import check_trajectory
+    from hw.trajectory import Trajectory
+    from robots import get_robot
+
+    ur = get_robot("ur5e")
+    t = np.linspace(0.0, 2.0, 101)
+    # The wrist turns in place: the tool centre stays still, a hanger's clips sweep.
+    q = ur.home + np.outer(np.sin(0.5 * np.pi * t / 2.0) ** 2, [0, 0, 0, 0, 0, 2.0])
+    gripper, hanger = tmp_path / "gripper.json", tmp_path / "hanger.json"
+    Trajectory.from_arrays("ur5e", ur.joint_names, t, q).save(gripper)
+    Trajectory.from_arrays("ur5e", ur.joint_names, t, q, tool="hanger").save(hanger)
+    _, traj, envelope, _ = _setup(_parse(["hw", "dry-run", str(gripper), "--robot", "ur5e"]))
+    assert check_trajectory(traj, envelope).tool_speed < 0.01
+    assert main(["dry-run", str(hanger), "--robot", "ur5e"]) == EXIT_REFUSED
+    assert "tool_speed" in capsys.readouterr().err
+
+
 @pytest.mark.serial
 def test_dry_run_ur5e_end_to_end(tmp_path, capsys):
     traj = tmp_path / "ur5e.json"
