@@ -169,6 +169,8 @@ def build_models(sc: Scenario) -> Models:
         material = get_material(sc.garment.material or garment.material)
     except KeyError as exc:
         raise _err(sc, "[garment].material", exc.args[0]) from None
+    if sc.sim.bending_reference_triangles:
+        material = material.bending_for(garment.n_triangles, sc.sim.bending_reference_triangles)
     robot_holds = a.kind == "robot" and (
         a.start_reach
         or any(act.type == "grip" and act.get("actor") == "assistant" for act in sc.actions)

@@ -232,6 +232,8 @@ class SimSpec:
     camera_distance_m: float = 2.8
     camera_target: tuple[float, float, float] = (0.0, 0.0, 1.05)
     grip_slip_weights: float = 0.0  # a grip slips past this pull (garment weights); 0: never
+    # Bending springs scaled by triangles / this (None: as the material gives them).
+    bending_reference_triangles: int | None = None
 
 
 @dataclass(frozen=True)
@@ -430,6 +432,11 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     ts = s.get("time_step_s", (int, float), None, expected="a step in seconds within 1e-5..0.02")
     if ts is not None and not 1e-5 <= ts <= 0.02:
         raise s.err("time_step_s", "a step in seconds within 1e-5..0.02", ts)
+    bend_ref = s.get(
+        "bending_reference_triangles", int, None, expected="an integer within 50..200000"
+    )
+    if bend_ref is not None and not 50 <= bend_ref <= 200000:
+        raise s.err("bending_reference_triangles", "an integer within 50..200000", bend_ref)
     sim = SimSpec(
         time_step_s=ts,
         control_rate_hz=s.number("control_rate_hz", 60.0, 5, 1000),
@@ -440,6 +447,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         camera_distance_m=s.number("camera_distance_m", 2.8, 0.3, 20),
         camera_target=s.vector("camera_target", 3, [0.0, 0.0, 1.05]),
         grip_slip_weights=s.number("grip_slip_weights", 0.0, 0, 1000),
+        bending_reference_triangles=bend_ref,
     )
     s.done()
 

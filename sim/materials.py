@@ -8,7 +8,7 @@ as the paper did for layered garments.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -35,6 +35,17 @@ class Material:
     bending_stiffness: float
     friction: float
     collision_margin: float = 0.006
+
+    def bending_for(self, triangles: int, reference_triangles: int) -> Material:
+        """This material with its bending springs scaled by ``triangles /
+        reference_triangles``, so a finer mesh bends about as stiffly as the reference one.
+
+        The per-spring bending stiffness gives a sheet bending stiffness that falls with the
+        square of the edge length (about 1 / triangles): with it fixed, an 8k robe crumples
+        where the 2k robe it was tuned on keeps its sleeve open.
+        """
+        scale = triangles / reference_triangles
+        return replace(self, bending_stiffness=self.bending_stiffness * scale)
 
     def stable_time_step(self, node_mass: float, safety: float = 0.9) -> float:
         """Largest stable explicit step for this material at a given node mass (s).

@@ -344,6 +344,25 @@ def test_unknown_effector_of_a_robot_assistant():
     assert_names(error_of(text, build), "actions[1] (grip).effector", "tool", "'l_hand'")
 
 
+def test_bending_follows_the_resolution_when_asked():
+    from sim.materials import get_material
+
+    terry = get_material("terry")
+    finer = terry.bending_for(8000, 2000)
+    assert finer.bending_stiffness == pytest.approx(4 * terry.bending_stiffness)
+    assert finer.stretch_stiffness == terry.stretch_stiffness and finer.name == "terry"
+    assert terry.bending_for(2124, 2124) == terry  # at the reference, unchanged to the bit
+    plain = build(MINIMAL)
+    ref = plain.garment.n_triangles / 2
+    sim = "[simulation]\nbending_reference_triangles = "
+    scaled = build(replace("[motion]", f"{sim}{ref:.0f}\n[motion]"))
+    assert scaled.material.bending_stiffness == pytest.approx(
+        plain.material.bending_stiffness * plain.garment.n_triangles / round(ref)
+    )
+    msg = error_of(replace("[motion]", f"{sim}1.5\n[motion]"))
+    assert_names(msg, "[simulation].bending_reference_triangles", "an integer")
+
+
 def test_robot_tools():
     robot = "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nposition = [-0.8, 0, 0.8]\n"
     text = replace("[motion]", robot + "tool = 'mop'\n[motion]")
