@@ -55,6 +55,13 @@ def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.Argument
             help="largest |commanded - measured| per joint (default 0.08 rad)",
         )
         p.add_argument(
+            "--max-data-age-ms",
+            type=float,
+            default=50.0,
+            metavar="MS",
+            help="longest the controller's clock may stand still before a stop (default 50 ms)",
+        )
+        p.add_argument(
             "--out", default=None, metavar="DIR", help="folder for report.json and tracking.png"
         )
 
@@ -101,7 +108,9 @@ def _setup(args: argparse.Namespace):
     )
     monitor = RunMonitor(
         MonitorConfig(
-            force_limit_n=args.force_limit, tracking_tolerance_rad=args.tracking_tolerance
+            force_limit_n=args.force_limit,
+            tracking_tolerance_rad=args.tracking_tolerance,
+            max_data_age_s=args.max_data_age_ms / 1000.0,
         ),
         joint_names=model.joint_names,
     )

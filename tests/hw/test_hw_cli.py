@@ -84,7 +84,11 @@ def test_dry_run_ur5e_end_to_end(tmp_path, capsys):
     traj = tmp_path / "ur5e.json"
     main(["example-trajectory", "--robot", "ur5e", str(traj)])
     out = tmp_path / "out"
-    assert main(["dry-run", str(traj), "--robot", "ur5e", "--out", str(out)]) == EXIT_COMPLETED
+    # The emulator is another process: on a loaded machine its clock can stall past the
+    # default 50 ms (measured: 82 ms beside a simulation); the 50 ms stop itself is
+    # tested with an injected freeze (test_hw_ur.py).
+    args = ["dry-run", str(traj), "--robot", "ur5e", "--out", str(out), "--max-data-age-ms", "250"]
+    assert main(args) == EXIT_COMPLETED
     assert json.loads((out / "report.json").read_text())["rate_hz"] == 500.0
 
 
