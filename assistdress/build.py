@@ -14,7 +14,7 @@ import numpy as np
 from assistdress.scenario import Scenario, ScenarioError
 from humans import BodyShape, Human, ReferenceMotion, keyframes_from_tables
 from planners.context import Actor, DressingContext, Effector
-from robots import get_robot
+from robots import get_robot, robot_names
 from robots.kinematics import rot_axis, transform
 from sim.garment import Garment, load_garment
 from sim.garments import GarmentSizing, make_garment
@@ -103,13 +103,10 @@ def build_models(sc: Scenario) -> Models:
         )
     elif a.kind == "robot":
         try:
-            assistant = get_robot(a.robot)
-        except KeyError as exc:
-            raise _err(sc, "[assistant].robot", exc.args[0]) from None
-        try:
             assistant = get_robot(a.robot, a.tool)
         except KeyError as exc:
-            raise _err(sc, "[assistant].tool", exc.args[0]) from None
+            key = "[assistant].robot" if a.robot not in robot_names() else "[assistant].tool"
+            raise _err(sc, key, exc.args[0]) from None
         assistant_q0 = assistant.home.copy()
         if a.home_deg is not None:
             if len(a.home_deg) != assistant.n:

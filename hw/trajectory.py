@@ -201,7 +201,7 @@ class Trajectory:
             except KeyError as exc:
                 raise TrajectoryError(source, f'key "robot": {exc.args[0]}') from None
             try:
-                model = get_robot(data["robot"], tool)
+                model = model if tool == model.tool else get_robot(data["robot"], tool)
             except KeyError as exc:
                 raise TrajectoryError(source, f'key "tool": {exc.args[0]}') from None
         return cls.from_arrays(

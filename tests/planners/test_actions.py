@@ -277,18 +277,25 @@ def _helper(human: Human, x: float) -> Actor:
     return a
 
 
+def _drag_holding(person, assistant, held, effector, offset, holding: bool):
+    """The assistant's drag of ``effector`` along the person's left forearm and upper arm,
+    with ``held`` gripping cloth or not; the drag, its path and where ``held`` started."""
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": assistant}, 1 / 60, np.random.default_rng(0)
+    )
+    if holding:
+        ctx.grips[("assistant", held)] = object()
+    r0 = assistant.effector_position(held)
+    drag = _drag("assistant", effector, ("l_forearm", "l_upperarm"), offset)
+    drag.record = SimpleNamespace(details={})
+    _, path = drag.plan(ctx)
+    return drag, path, r0
+
+
 def _drag_spine_and_held_hand(human, holding: bool):
     person = _actor(human, human.pose({"l_shoulder_abduction": 0.5}, human.standing()))
     helper = _helper(human, -0.7)
-    ctx = DressingContext(
-        None, None, {"human": person, "assistant": helper}, 1 / 60, np.random.default_rng(0)
-    )
-    if holding:
-        ctx.grips[("assistant", "r_hand")] = object()
-    r0 = helper.effector_position("r_hand")
-    drag = _drag("assistant", "l_hand", ("l_forearm", "l_upperarm"), 0.02)
-    drag.record = SimpleNamespace(details={})
-    _, path = drag.plan(ctx)
+    drag, path, r0 = _drag_holding(person, helper, "r_hand", "l_hand", 0.02, holding)
     spine = [human.tree.index(j) for j in ("spine_flexion", "spine_twist")]
     lean = np.abs(path.poses[:, spine] - path.poses[0, spine]).max()
     drift = max(np.linalg.norm(helper.effector_position("r_hand", q) - r0) for q in path.poses)
@@ -322,15 +329,7 @@ def test_a_hanger_robot_turns_its_bar_about_the_clamp_that_still_holds(human):
             "assistant", hanger.tree, None, base, q0.copy(), None, 0.0,
             effectors_for(hanger), pairs, hanger,
         )  # fmt: skip
-        ctx = DressingContext(
-            None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
-        )
-        if holding:
-            ctx.grips[("assistant", "right_clamp")] = object()
-        r0 = robot.effector_position("right_clamp")
-        drag = _drag("assistant", "left_clamp", ("l_forearm", "l_upperarm"), 0.05)
-        drag.record = SimpleNamespace(details={})
-        _, path = drag.plan(ctx)
+        drag, path, r0 = _drag_holding(person, robot, "right_clamp", "left_clamp", 0.05, holding)
         end = path.poses[-1]
         node = drag.record.details["nodes"][-1]
         assert np.linalg.norm(robot.effector_position("left_clamp", end) - node) < 0.03
