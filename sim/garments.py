@@ -102,11 +102,14 @@ ROBE = TorsoStyle(
     sleeve_sweep=0.4,
     material="terry",
 )
+# The jacket is cut open at the front (an unzipped jacket's fronts fall at the sides of
+# the chest): with its fronts 0.22 rad apart, a jacket placed behind the person to be
+# put on started with its fronts 9 cm inside the chest (the run stopped at its first step).
 JACKET = TorsoStyle(
     "jacket",
     hem_z_offset=-0.05,
     ease=0.05,
-    front_gap=0.22,
+    front_gap=0.9,
     sleeves=True,
     armhole_depth=0.20,
     cuff_ease=0.03,

@@ -276,3 +276,17 @@ def test_armholes_are_as_wide_at_every_resolution(sizing, kind):
             xy = g.vertices[g.feature(f"{side}_armhole").vertices, :2]
             chord = np.linalg.norm(xy[:, None] - xy[None], axis=2).max()
             assert chord > 0.9 * want, (target, side, chord)  # a chord of the arc
+
+
+@pytest.mark.parametrize("kind", ["robe", "jacket"])
+def test_a_garment_held_behind_the_person_starts_clear_of_the_body(kind):
+    # robe-assisted (and the jacket draft) place the garment 15 cm behind the person: no
+    # vertex may start inside the body (cloth that starts inside stays there).
+    human = Human()
+    tree = human.tree
+    centers = tree.sphere_centers(tree.fk(human.standing()))
+    radii = tree.sphere_radius
+    g = make_garment(kind, GarmentSizing.for_human(human), 600)
+    v = g.vertices + np.array([-0.15, 0.0, 0.0])
+    depth = radii[None, :] - np.linalg.norm(v[:, None, :] - centers[None, :, :], axis=2)
+    assert depth.max() < 0.0, f"{kind}: a vertex starts {1000 * depth.max():.0f} mm inside"
