@@ -38,6 +38,8 @@ class Models:
     material: Material
     # what each leg tube covers worn as cut (assistdress.metrics.limbs_as_cut)
     limbs_as_cut: dict = field(default_factory=dict)
+    # things a user should fix that do not stop the run (printed by check, logged by run)
+    warnings: tuple[str, ...] = ()
 
 
 def _err(sc: Scenario, key: str, msg: str) -> ScenarioError:
@@ -200,7 +202,49 @@ def build_models(sc: Scenario) -> Models:
         as_cut,
     )
     _check_actions(sc, models)
+    models.warnings = tuple(
+        motion_overlaps(sc, "motion", human, human_motion)
+        + (
+            motion_overlaps(sc, "assistant.motion", assistant, assistant_motion)
+            if isinstance(assistant, Human)
+            else []
+        )
+    )
     return models
+
+
+def motion_overlaps(sc: Scenario, where: str, model: Human, motion) -> list[str]:
+    """One warning per keyframe of ``motion`` at which two of the body's collision
+    spheres overlap (the deepest pair, by segment).
+
+    A Track plays such a pose (it follows the reference), but a Track that starts away
+    from it (after an Align, Stretch or Drag) plans its way back to the reference with
+    RRT, and RRT refuses a goal in collision: the action fails with "the goal
+    configuration is in collision" (measured: a jacket draft whose reference had both
+    hands behind the back, 4 cm into each other, lost three Tracks that way).
+    """
+    if motion is None or not hasattr(motion, "times"):
+        return []
+    tree = model.tree
+    pairs = model.collision_pairs
+    owner = np.array(tree.bodies)[tree.sphere_link]
+    out = []
+    for t in motion.times:
+        c = tree.sphere_centers(tree.fk(motion.at(float(t))))
+        depth = tree.sphere_radius[pairs].sum(axis=1) - np.linalg.norm(
+            c[pairs[:, 0]] - c[pairs[:, 1]], axis=1
+        )
+        k = int(np.argmax(depth))
+        if depth[k] > 0.0:
+            a, b = owner[pairs[k]]
+            out.append(
+                f"{sc.path.name}: [{where}] keyframe at {t:g} s: {a} and {b} overlap by "
+                f"{1000 * depth[k]:.1f} mm (a Track that has to plan its way back to this "
+                "pose will fail: 'the goal configuration is in collision')"
+            )
+    if len(out) > 3:  # a motion capture clip: the first few, then how many more
+        out = out[:3] + [f"{sc.path.name}: [{where}] {len(out) - 3} more keyframes overlap"]
+    return out
 
 
 def _reach_start(

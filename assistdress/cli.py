@@ -162,6 +162,8 @@ def cmd_check(args) -> int:
     m = build_models(sc)
     for a in sc.actions:
         action_class(a.type)
+    for w in m.warnings:
+        print(f"warning: {w}", file=sys.stderr)
     print(
         f"{sc.path}: ok: {len(sc.actions)} actions, garment {m.garment.name} "
         f"({m.garment.n_triangles} triangles, {m.material.name}), assistant {sc.assistant.kind}"

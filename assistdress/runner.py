@@ -160,6 +160,8 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
     models = build_models(sc)
     for spec in sc.actions:  # refuse unimplemented actions before simulating anything
         action_class(spec.type)
+    for w in models.warnings:
+        log.warning("%s", w)
     g = models.garment
     node_mass = models.material.mass_per_area * g.area() / len(g.vertices)
     dt = sc.sim.time_step_s or models.material.stable_time_step(node_mass)

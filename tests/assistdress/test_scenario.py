@@ -68,6 +68,7 @@ def test_every_shipped_scenario_parses_and_resolves(name):
     sc = load_scenario(name)
     m = build_models(sc)
     assert sc.actions and m.garment.n_triangles > 0
+    assert m.warnings == ()  # no reference keyframe in self-collision
     for a in sc.actions:
         for key in ("feature", "toward"):
             if a.get(key):
@@ -488,3 +489,18 @@ def test_a_garment_placed_under_the_floor_is_refused_with_how_far():
     msg = error_of(replace("triangles = 300", "triangles = 300\noffset = [0.0, 0.0, -0.7]"), build)
     assert_names(msg, "[garment].offset", "below the floor", "raise offset[2]")
     build(replace("triangles = 300", "triangles = 300\noffset = [0.0, 0.0, -0.3]"))  # above: ok
+
+
+def test_a_keyframe_in_self_collision_is_named_in_a_warning():
+    # Both forearms folded across the chest, into each other: Track plays it, but a Track
+    # that plans its way back to it fails, so the scenario says where and by how much.
+    crossed = (
+        "l_shoulder_flexion = 60, l_shoulder_abduction = -30, l_elbow = 120, "
+        "r_shoulder_flexion = 60, r_shoulder_abduction = -30, r_elbow = 120"
+    )
+    m = build(replace("l_elbow = 30", crossed))
+    assert len(m.warnings) == 1
+    (w,) = m.warnings
+    assert_names(w, FILE, "[motion] keyframe at 1 s", "overlap by", "goal configuration")
+    assert re.search(r"[lr]_(forearm|hand|upperarm) and [lr]_(forearm|hand|upperarm)", w), w
+    assert build(MINIMAL).warnings == ()
