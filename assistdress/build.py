@@ -285,12 +285,17 @@ def _reach_start(
         else:
             active = list(model.tree.joint_names)
     if isinstance(model, Human):
-        active += ["spine_flexion", "spine_twist"]
         pairs = model.collision_pairs
     else:
         pairs = model.tree.collision_pairs(model.home)
     ik = CollisionFreeIK(model.tree, pairs, base=base)
     res = ik.solve(q0, sorted(set(active), key=model.tree.index), targets, obstacles=obstacles)
+    if isinstance(model, Human) and (res.max_penetration > 1e-3 or not res.success):
+        # The arms first, then the spine too: with the spine free from the start, a
+        # person reaching across to their own shoulder bowed 80 degrees where the arm
+        # alone reaches (a jacket draft).
+        spine = [*active, "spine_flexion", "spine_twist"]
+        res = ik.solve(q0, sorted(set(spine), key=model.tree.index), targets, obstacles=obstacles)
     if res.max_penetration > 1e-3 or (not res.success and res.position_error > 0.02):
         raise _err(
             sc,

@@ -504,3 +504,25 @@ def test_a_keyframe_in_self_collision_is_named_in_a_warning():
     assert_names(w, FILE, "[motion] keyframe at 1 s", "overlap by", "goal configuration")
     assert re.search(r"[lr]_(forearm|hand|upperarm) and [lr]_(forearm|hand|upperarm)", w), w
     assert build(MINIMAL).warnings == ()
+
+
+def test_a_person_reaching_the_garment_uses_the_arm_before_the_spine():
+    # A jacket held at the person's left side, its front edge at the left shoulder: the
+    # right arm reaches it alone, so the person stays upright (with the spine free from the
+    # start the IK bowed them 80 degrees).
+    text = replace(
+        '[garment]\nkind = "robe"',
+        '[garment]\nkind = "jacket"\noffset = [0.0, 0.35, -0.1]\nyaw_deg = -90',
+    )
+    text = replace(
+        "height_m = 1.75", 'height_m = 1.75\nstart_reach = { r_hand = "front_left" }', text
+    )
+    m = build(text)
+    tree = m.human.tree
+    for joint in ("spine_flexion", "spine_twist"):
+        assert m.human_q0[tree.index(joint)] == pytest.approx(0.0, abs=1e-9), joint
+    hand = m.human.end_effector("r_hand")
+    T = tree.fk(m.human_q0)
+    at = T[hand.link, :3, :3] @ hand.center + T[hand.link, :3, 3]
+    spot = m.garment.vertices[m.garment.features["front_left"].vertices].mean(axis=0)
+    assert np.linalg.norm(at - spot) < 0.05
