@@ -289,13 +289,18 @@ def _reach_start(
     else:
         pairs = model.tree.collision_pairs(model.home)
     ik = CollisionFreeIK(model.tree, pairs, base=base)
-    res = ik.solve(q0, sorted(set(active), key=model.tree.index), targets, obstacles=obstacles)
-    if isinstance(model, Human) and (res.max_penetration > 1e-3 or not res.success):
-        # The arms first, then the spine too: with the spine free from the start, a
-        # person reaching across to their own shoulder bowed 80 degrees where the arm
-        # alone reaches (a jacket draft).
-        spine = [*active, "spine_flexion", "spine_twist"]
-        res = ik.solve(q0, sorted(set(spine), key=model.tree.index), targets, obstacles=obstacles)
+
+    def solve(joints):
+        return ik.solve(q0, sorted(set(joints), key=model.tree.index), targets, obstacles=obstacles)
+
+    # The person's arms first, then the spine too: with the spine free from the start, a
+    # person reaching across to their own shoulder bowed 80 degrees where the arm alone
+    # reaches (a jacket draft). A helper leans in from the start, as in its other reaches
+    # (planners.limbs.reaching_joints).
+    spine = ["spine_flexion", "spine_twist"] if isinstance(model, Human) else []
+    res = solve(active) if who == "human" or not spine else None
+    if spine and (res is None or res.max_penetration > 1e-3 or not res.success):
+        res = solve([*active, *spine])
     if res.max_penetration > 1e-3 or (not res.success and res.position_error > 0.02):
         raise _err(
             sc,

@@ -526,3 +526,12 @@ def test_a_person_reaching_the_garment_uses_the_arm_before_the_spine():
     at = T[hand.link, :3, :3] @ hand.center + T[hand.link, :3, 3]
     spot = m.garment.vertices[m.garment.features["front_left"].vertices].mean(axis=0)
     assert np.linalg.norm(at - spot) < 0.05
+
+
+def test_a_helper_leans_in_to_reach_the_garment_from_the_start():
+    # The arm-first rule is the dressing person's: the robe-assisted helper's start pose
+    # (its regression baselines) comes from one solve with the spine free.
+    m = build_models(load_scenario("robe-assisted"))
+    tree = m.assistant.tree
+    assert abs(np.degrees(m.assistant_q0[tree.index("spine_flexion")])) > 5.0
+
