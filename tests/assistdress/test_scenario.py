@@ -534,4 +534,3 @@ def test_a_helper_leans_in_to_reach_the_garment_from_the_start():
     m = build_models(load_scenario("robe-assisted"))
     tree = m.assistant.tree
     assert abs(np.degrees(m.assistant_q0[tree.index("spine_flexion")])) > 5.0
-
