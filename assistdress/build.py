@@ -472,5 +472,10 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
     for name in sc.garment.pinned:
         cloth.grip(models.garment.feature(name).vertices, None)
     return DressingContext(
-        world, models.garment, actors, control_dt, np.random.default_rng(sc.seed)
+        world,
+        models.garment,
+        actors,
+        control_dt,
+        np.random.default_rng(sc.seed),
+        robot_lookahead_s=sc.assistant.lookahead_s,
     )

@@ -162,7 +162,6 @@ class HumanSpec:
     yaw_deg: float = 0.0
     seat_height_m: float = 0.45
     start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
-    tool: str | None = None  # a robot's tool (its default when None): "gripper", "hanger"
 
 
 @dataclass(frozen=True)
@@ -188,6 +187,7 @@ class AssistantSpec:
     home_deg: tuple[float, ...] | None = None
     start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
     tool: str | None = None  # a robot's tool (its default when None): "gripper", "hanger"
+    lookahead_s: float = 0.0  # a robot's plans keep clear of the person's reference this far ahead
 
 
 @dataclass(frozen=True)
@@ -404,6 +404,11 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     tool = a.get("tool", str, None)
     if tool is not None and akind != "robot":
         raise a.err("tool", "no tool: only a robot assistant carries one", tool)
+    lookahead = a.number("lookahead_s", 0.0, 0.0, 60.0)
+    if lookahead and akind != "robot":
+        raise a.err(
+            "lookahead_s", "no lookahead: only a robot assistant plans around the person", lookahead
+        )
     home = a.get("home_deg", list, None)
     if home is not None and not all(isinstance(x, int | float) for x in home):
         raise a.err("home_deg", "a list of joint angles in degrees", home)
@@ -417,6 +422,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         home_deg=tuple(float(x) for x in home) if home is not None else None,
         start_reach=_reach(a),
         tool=tool,
+        lookahead_s=lookahead,
     )
     am = a.table("motion")
     am.where = "[assistant.motion]"

@@ -112,6 +112,8 @@ class ActionRecord:
 
 # How far a robot's collision spheres keep from the person's in planning (m).
 ROBOT_CLEARANCE_M = 0.02
+# Spacing of the reference poses a robot's lookahead keeps clear of (s).
+LOOKAHEAD_STEP_S = 0.25
 
 
 @dataclass
@@ -137,6 +139,8 @@ class DressingContext:
     time: float = 0.0
     grips: dict[tuple[str, str], Any] = field(default_factory=dict)
     fields: dict[str, Any] = field(default_factory=dict)
+    # A robot's plans keep clear of the other actors' reference poses this far ahead (s).
+    robot_lookahead_s: float = 0.0
 
     @property
     def cloth(self):
@@ -157,8 +161,15 @@ class DressingContext:
         free_near: np.ndarray | None = None,
         free_radius: float = 0.15,
         free_bodies: tuple[str, ...] = (),
+        lookahead_s: float | None = None,
     ):
         """The other actors' collision spheres where they are now, as obstacles for a robot.
+
+        With ``lookahead_s`` above 0 (default: the scenario's ``robot_lookahead_s``), also
+        where their reference motions take them over that many seconds from their clocks
+        (every ``LOOKAHEAD_STEP_S``): a robot parked where the person is about to move
+        would otherwise be walked into (a hanger clamp parked by the neck came within 2.6
+        cm of the head once the person's Track turned it).
 
         A robot's planned motions (IK keyframes and RRT legs) must keep every one of its
         spheres ``margin`` metres clear of the person's. Spheres within ``free_radius`` of
@@ -175,14 +186,19 @@ class DressingContext:
             return None
         from planners.ik import SphereObstacles
 
+        ahead = self.robot_lookahead_s if lookahead_s is None else lookahead_s
         centers, radii = [], []
         for other in self.actors.values():
             if other is actor:
                 continue
-            c = other.tree.sphere_centers(other.fk())
-            r = other.tree.sphere_radius + margin
+            poses = [other.q]
+            if ahead > 0.0 and other.motion is not None:
+                steps = np.arange(LOOKAHEAD_STEP_S, ahead + 1e-9, LOOKAHEAD_STEP_S)
+                poses += [other.motion.at(other.clock + s) for s in steps]
+            c = np.concatenate([other.tree.sphere_centers(other.fk(q)) for q in poses])
+            r = np.tile(other.tree.sphere_radius + margin, len(poses))
             if free_bodies and other.name == "human":
-                owner = np.array(other.tree.bodies)[other.tree.sphere_link]
+                owner = np.tile(np.array(other.tree.bodies)[other.tree.sphere_link], len(poses))
                 keep = ~np.isin(owner, list(free_bodies))
                 c, r = c[keep], r[keep]
             if free_near is not None:

@@ -534,3 +534,20 @@ def test_a_helper_leans_in_to_reach_the_garment_from_the_start():
     m = build_models(load_scenario("robe-assisted"))
     tree = m.assistant.tree
     assert abs(np.degrees(m.assistant_q0[tree.index("spine_flexion")])) > 5.0
+
+
+def test_robot_lookahead_key():
+    robot = (
+        "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nposition = [-0.6, 0, 1.8]\n"
+        "lookahead_s = 2.5\n[motion]"
+    )
+    sc = parse(replace("[motion]", robot))
+    assert sc.assistant.lookahead_s == 2.5
+    assert parse(MINIMAL).assistant.lookahead_s == 0.0
+    assert_names(
+        error_of(replace("[motion]", robot.replace("2.5", "-1"))),
+        "[assistant].lookahead_s",
+        "0..60",
+    )
+    helper = "[assistant]\nkind = 'human'\nposition = [-0.75, 0, 0]\nlookahead_s = 1\n[motion]"
+    assert_names(error_of(replace("[motion]", helper)), "[assistant].lookahead_s", "only a robot")

@@ -271,6 +271,40 @@ def test_a_robot_gripper_may_stay_where_it_holds_the_cloth(human):
     assert all(np.min(np.linalg.norm(arm.centers - c, axis=1)) < 1e-9 for c in head)
 
 
+def test_a_robot_can_keep_clear_of_where_the_person_moves_next(human):
+    from robots import get_robot
+
+    # The person's reference raises the left arm forward over the next second.
+    start = human.standing()
+    motion = ReferenceMotion(
+        human.tree, start, [Keyframe(0.0, {}), Keyframe(1.0, {"l_shoulder_flexion": 1.5})]
+    )
+    person = _actor(human, start, motion)
+    ur = get_robot("ur5e")
+    robot = Actor("assistant", ur.tree, None, np.eye(4), ur.home.copy(), None, 0.0, {}, [], ur)
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
+    )
+    n = len(human.tree.sphere_radius)
+    assert len(ctx.obstacles_for(robot).radii) == n  # off by default: where the person is
+    ahead = ctx.obstacles_for(robot, lookahead_s=1.0)
+    assert len(ahead.radii) == 5 * n  # now, and every 0.25 s of the next second
+    raised = human.tree.sphere_centers(human.tree.fk(motion.at(1.0)))
+    hand = human.end_effector("l_hand")
+    T = human.tree.fk(motion.at(1.0))[hand.link]
+    future_hand = T[:3, :3] @ hand.center + T[:3, 3]
+    assert np.min(np.linalg.norm(ahead.centers - future_hand, axis=1)) < 0.05
+    now = ctx.obstacles_for(robot)
+    assert np.min(np.linalg.norm(now.centers - future_hand, axis=1)) > 0.2
+    np.testing.assert_allclose(ahead.centers[-n:], raised)
+    # The scenario's setting is the default; the clock is where the look starts from.
+    ctx.robot_lookahead_s = 0.5
+    person.clock = 0.5
+    later = ctx.obstacles_for(robot)
+    assert len(later.radii) == 3 * n
+    np.testing.assert_allclose(later.centers[-n:], raised)
+
+
 def _helper(human: Human, x: float) -> Actor:
     a = _actor(human, human.standing(x, 0.0, 0.0))
     a.name = "assistant"
