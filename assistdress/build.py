@@ -223,7 +223,7 @@ def motion_overlaps(sc: Scenario, where: str, model: Human, motion) -> list[str]
     configuration is in collision" (measured: a jacket draft whose reference had both
     hands behind the back, 4 cm into each other, lost three Tracks that way).
     """
-    if motion is None or not hasattr(motion, "times"):
+    if motion is None:
         return []
     tree = model.tree
     pairs = model.collision_pairs
@@ -298,8 +298,9 @@ def _reach_start(
     # reaches (a jacket draft). A helper leans in from the start, as in its other reaches
     # (planners.limbs.reaching_joints).
     spine = ["spine_flexion", "spine_twist"] if isinstance(model, Human) else []
-    res = solve(active) if who == "human" or not spine else None
-    if spine and (res is None or res.max_penetration > 1e-3 or not res.success):
+    arm_first = bool(spine) and who == "human"
+    res = solve(active if arm_first else [*active, *spine])
+    if arm_first and (res.max_penetration > 1e-3 or not res.success):
         res = solve([*active, *spine])
     if res.max_penetration > 1e-3 or (not res.success and res.position_error > 0.02):
         raise _err(
