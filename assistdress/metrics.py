@@ -51,6 +51,14 @@ LIMBS = {
 }
 
 
+# The end effector beyond each limb's distal joint (the hand that goes in first).
+LIMB_EFFECTORS = {
+    "left_arm": "l_hand",
+    "right_arm": "r_hand",
+    "left_leg": "l_foot",
+    "right_leg": "r_foot",
+}
+
 # Limbs judged against what their tube covers worn as cut rather than the whole limb.
 MEASURED_AS_CUT = ("left_leg", "right_leg")
 # The end loop (cuff, leg opening) must lie within this of where it belongs along the limb.
@@ -222,6 +230,15 @@ def _joint_points(actor, q: np.ndarray, names) -> np.ndarray:
     return np.array([T[actor.tree.index(n), :3, 3] for n in names])
 
 
+def effector_inside(actor, q: np.ndarray, eff, distal_joint: str, frame, tube) -> bool:
+    """Whether ``tube``'s triangles surround the centre of end effector ``eff`` (a hand or
+    foot of ``actor`` at pose ``q``), across the line from ``distal_joint`` to it."""
+    T = actor.fk(q) if hasattr(actor, "fk") else actor.tree.fk(q)
+    centre = T[eff.link, :3, :3] @ np.asarray(eff.center) + T[eff.link, :3, 3]
+    axis = centre - T[actor.tree.index(distal_joint), :3, 3]
+    return bool(surrounded(centre[None], axis[None], frame, tube)[0])
+
+
 def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: dict) -> dict:
     """Dressing metrics over a run: per-limb dressed fraction and its history, opening
     positions, collar, waistband, over-stretch, and the assistant's speed and head
@@ -268,6 +285,17 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
             out["limbs"][limb]["end_from_proximal_joint_m"] = round(end_from_proximal, 3)
             out["limbs"][limb]["as_cut"] = as_cut
         out["history"][limb] = np.round(hist, 3).tolist()
+        if LIMB_EFFECTORS[limb] in getattr(human, "effectors", {}):
+            # Whether the hand (foot) itself is in its tube: an Align can cross an opening
+            # with the hand outside the sleeve (docs/resolution.md), which the fraction
+            # (wrist to shoulder) shows only later, if at all.
+            eff = human.effector(LIMB_EFFECTORS[limb])
+            inside = [
+                effector_inside(human, q, eff, chain[0], f, tube)
+                for q, f in zip(frame_q, frames, strict=True)
+            ]
+            out["history"][f"{limb}_effector_inside"] = inside
+            out["limbs"][limb]["effector_inside_share"] = round(float(np.mean(inside)), 3)
         dressed_limbs.append(ok)
     strain = np.array([edge_strain(garment.vertices, f, edges).max() for f in frames])
     out["max_edge_strain"] = round(float(strain.max()), 4)
@@ -319,7 +347,8 @@ def _assistant_metrics(ctx, traj: dict, human_frame_q) -> dict:
 
 
 def write_plots(folder: Path, metrics: dict) -> None:
-    """``progress.png``: dressed fraction per limb and largest edge strain over time."""
+    """``progress.png``: dressed fraction per limb (with a strip below zero where its hand
+    or foot is inside the tube) and largest edge strain over time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -332,10 +361,19 @@ def write_plots(folder: Path, metrics: dict) -> None:
     t = hist["times"]
     for limb in LIMBS:
         if limb in hist:
-            ax1.plot(t, hist[limb], label=limb.replace("_", " "))
+            (line,) = ax1.plot(t, hist[limb], label=limb.replace("_", " "))
+            inside = hist.get(f"{limb}_effector_inside")
+            if inside:  # a strip under the axis: where the hand (foot) is in its tube
+                y = -0.04 - 0.03 * (list(LIMBS).index(limb) % 4)
+                ax1.fill_between(
+                    t, y - 0.012, y + 0.012, where=inside, color=line.get_color(),
+                    step="mid", lw=0, alpha=0.8,
+                )  # fmt: skip
     ax1.axhline(DRESSED_THRESHOLD, color="grey", ls="--", lw=0.8, label="dressed threshold")
+    if any(k.endswith("_effector_inside") for k in hist):
+        ax1.plot([], [], color="grey", lw=5, label="below 0: hand / foot inside its tube")
     ax1.set_ylabel("dressed fraction")
-    ax1.set_ylim(-0.02, 1.02)
+    ax1.set_ylim(-0.14, 1.02)
     ax1.legend(loc="upper left", fontsize=8)
     ax1.set_title(f"{metrics['scenario']}: {metrics['triangles']} triangles")
     ax2.plot(t, hist.get("max_edge_strain", []), color="tab:red")

@@ -33,7 +33,13 @@ def summary_table(m: dict) -> str:
                 limb,
                 f"{100 * d['dressed_fraction']:.0f}% in{cut} "
                 f"({'dressed' if d['dressed'] else 'not dressed'}), "
-                f"opening {d['opening_to_proximal_joint_m']:.2f} m from the joint",
+                f"opening {d['opening_to_proximal_joint_m']:.2f} m from the joint"
+                + (
+                    f", {'hand' if 'arm' in limb else 'foot'} in the tube "
+                    f"{100 * d['effector_inside_share']:.0f}% of the run"
+                    if "effector_inside_share" in d
+                    else ""
+                ),
             )
         )
     if "all_limbs_dressed" in m:

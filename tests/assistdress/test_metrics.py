@@ -158,3 +158,36 @@ def test_an_arm_keeps_the_whole_limb_rule():
     assert M.limb_dressed(0.72, -0.05)
     assert not M.limb_dressed(0.65, 0.0)
     assert not M.limb_dressed(0.9, -0.2)  # cuff far up the forearm
+
+
+# -- whether the hand itself is in its tube ---------------------------------------------------
+def _sleeve_along(start, direction, length=0.4, radius=0.07):
+    """A sleeve tube from ``start`` along ``direction`` (vertices, tube faces)."""
+    from robots.kinematics import rot_axis
+
+    g = sleeve(radius=radius, length=length, target_triangles=300)  # along +x from the origin
+    d = direction / np.linalg.norm(direction)
+    axis = np.cross([1.0, 0.0, 0.0], d)
+    angle = np.arctan2(np.linalg.norm(axis), d[0])
+    R = rot_axis(axis / max(np.linalg.norm(axis), 1e-12), angle) if angle > 1e-9 else np.eye(3)
+    return g.vertices @ R.T + start, M.tube_faces(g.faces, g.regions["left_sleeve"])
+
+
+def test_a_hand_counts_as_inside_only_where_the_sleeve_covers_it_not_the_wrist():
+    from assistdress.build import effectors_for
+    from humans import BodyShape, Human
+
+    human = Human(BodyShape(1.75))
+    q = human.standing()
+    eff = effectors_for(human)["l_hand"]
+    T = human.tree.fk(q)
+    hand = T[eff.link, :3, :3] @ eff.center + T[eff.link, :3, 3]
+    wrist = T[human.tree.index("l_wrist_flexion"), :3, 3]
+    d = (hand - wrist) / np.linalg.norm(hand - wrist)
+    # Over the forearm and the hand: the hand is in.
+    V, F = _sleeve_along(wrist - 0.25 * d, d)
+    assert M.effector_inside(human, q, eff, "l_wrist_flexion", V, F)
+    # Over the forearm only, ending 10 cm short of the wrist: the forearm is in, the hand is not.
+    V, F = _sleeve_along(wrist - 0.5 * d, d)
+    assert M.dressed_fraction(np.array([wrist - 0.3 * d, wrist - 0.15 * d]), V, F) == 1.0
+    assert not M.effector_inside(human, q, eff, "l_wrist_flexion", V, F)

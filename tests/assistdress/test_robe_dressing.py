@@ -46,6 +46,12 @@ def test_each_hand_gets_into_its_sleeve_and_the_collar_ends_behind_the_neck(coar
     m = coarse_run.metrics
     for limb in ("left_arm", "right_arm"):
         assert m["limbs"][limb]["max_dressed_fraction"] >= 0.4, (limb, m["limbs"][limb])
+        # ... with the hand itself inside the sleeve at some point, not only the wrist
+        inside = m["history"][f"{limb}_effector_inside"]
+        assert len(inside) == len(m["history"]["times"]) and any(inside), limb
+        assert m["limbs"][limb]["effector_inside_share"] == pytest.approx(
+            sum(inside) / len(inside), abs=1e-3
+        )
     assert m["collar_behind_neck"]
     assert m["final_penetration"]["fraction_over_5mm"] < 0.01
 
