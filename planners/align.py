@@ -12,10 +12,10 @@ Every control step:
    its centre swept since the last control step, crosses the feature's best-fit plane
    inside its projected polygon (a foot lies almost flat: its ankle-to-centre segment is
    nearly parallel to a waistband it is pushed down through, so only its path crosses
-   the loop's plane); with ``inside`` (a garment
-   region, such as the sleeve behind an armhole) the crossing counts only once the
-   region's triangles also surround the effector's centre or its parent joint
-   (:func:`planners.geometry.surrounded`). A folded or crumpled opening can put its
+   the loop's plane); with ``inside`` (a garment region, such as the sleeve behind an
+   armhole) the crossing counts only once the region's triangles also surround the
+   effector's centre (going into the tube) or its parent joint (coming out of its far
+   end) (:func:`planners.geometry.surrounded`). A folded or crumpled opening can put its
    best-fit polygon where there is no way into the tube: the hand then crosses the plane
    outside the sleeve, and without this test the alignment would end there.
 
@@ -126,14 +126,27 @@ class Align(Action):
             "geodesic_setup_ms": round(self.field_ms, 2),
         }
 
-    def _inside(self, parent: np.ndarray, p: np.ndarray, cloth: np.ndarray) -> bool:
-        """Whether the ``inside`` region surrounds the effector or its parent joint (always
-        true without one)."""
+    def _inside(
+        self, parent: np.ndarray, p: np.ndarray, cloth: np.ndarray, prev: np.ndarray | None = None
+    ) -> bool:
+        """Whether the ``inside`` region surrounds the effector (always true without one).
+
+        Which point must be surrounded depends on the way through: an effector going
+        *into* the tube (a hand through an armhole: the tube lies ahead of it, along its
+        path ``prev`` to ``p`` or, without one, its parent-to-centre axis) must have its
+        centre inside, not just its wrist (the seam strip around an armhole surrounds a
+        wrist whose hand has gone out beside the sleeve: measured, docs/resolution.md); an
+        effector coming *out* of the tube's far end (a foot through a leg opening) has
+        left it, so its parent joint must be inside.
+        """
         if self.inside_faces is None:
             return True
         axis = p - parent
-        pts = np.stack([p, parent])
-        return bool(surrounded(pts, np.stack([axis, axis]), cloth, self.inside_faces).any())
+        way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else axis
+        tube = cloth[np.unique(self.inside_faces)].mean(axis=0)
+        opening = cloth[self.feature.vertices].mean(axis=0)
+        point = p if (tube - opening) @ way > 0 else parent
+        return bool(surrounded(point[None], axis[None], cloth, self.inside_faces)[0])
 
     def _direction(self, ctx, p: np.ndarray, cloth: np.ndarray):
         centroid = cloth[self.feature.vertices].mean(axis=0)
@@ -158,7 +171,7 @@ class Align(Action):
         loop = cloth[self.feature.vertices]
         prev, self.prev_p = self.prev_p, p
         if passes_through(parent, p, prev, loop):
-            if self._inside(parent, p, cloth):
+            if self._inside(parent, p, cloth, prev):
                 self.record.details.update(self._summary())
                 return self.finish(ctx)
             self.false_crossings += 1

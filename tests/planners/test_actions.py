@@ -396,6 +396,7 @@ def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_
     opening = g.vertices[g.features["left_armhole"].vertices]
     align = Align(_spec("align", effector="l_hand", feature="left_armhole", inside="left_sleeve"))
     align.inside_faces = tube_faces(g.faces, g.region("left_sleeve"))
+    align.feature = g.feature("left_armhole")
     # Into the tube through its opening: wrist just outside, hand 6 cm in.
     wrist, hand = np.array([-0.03, 0.0, 0.0]), np.array([0.06, 0.0, 0.0])
     assert segment_crosses_loop(wrist, hand, opening)
@@ -407,6 +408,20 @@ def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_
     wrist, hand = np.array([-0.43, 0.0, 0.0]), np.array([-0.34, 0.0, 0.0])
     assert segment_crosses_loop(wrist, hand, folded)
     assert not align._inside(wrist, hand, g.vertices)
+    # Going in, the hand itself must be in: a wrist 3 cm inside the opening with the hand
+    # gone out through the side of the sleeve (as at the 3.3k robe's right armhole) is not.
+    wrist, out = np.array([0.03, 0.0, 0.0]), np.array([0.06, 0.14, 0.0])
+    from planners.geometry import surrounded
+
+    assert surrounded(wrist[None], [[1.0, 0.0, 0.0]], g.vertices, align.inside_faces)[0]
+    assert not align._inside(wrist, out, g.vertices, prev=np.array([0.0, 0.07, 0.0]))
+    # Coming out of the far end (a foot through a leg opening): the foot is past the
+    # tube, the ankle still in it, and that counts.
+    cuff = Align(_spec("align", effector="l_hand", feature="left_cuff", inside="left_sleeve"))
+    cuff.inside_faces, cuff.feature = align.inside_faces, g.feature("left_cuff")
+    ankle, foot = np.array([0.45, 0.0, 0.0]), np.array([0.56, 0.0, 0.0])
+    assert cuff._inside(ankle, foot, g.vertices, prev=np.array([0.53, 0.0, 0.0]))
+    assert not align._inside(ankle, foot, g.vertices, prev=np.array([0.53, 0.0, 0.0]))
     # Without an `inside` region every crossing counts, as before.
     plain = Align(_spec("align", effector="l_hand", feature="left_armhole"))
     plain.inside_faces = None
