@@ -322,6 +322,33 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     return out
 
 
+# The person's bodies an assistant's clearance is measured against.
+HEAD_BODIES = ("head", "neck")
+
+
+def head_clearance(
+    assistant_centers: np.ndarray,
+    assistant_radii: np.ndarray,
+    head_centers: np.ndarray,
+    head_radii: np.ndarray,
+) -> np.ndarray:
+    """Per frame, the gap between the assistant's collision surface and the head's (m).
+
+    Args:
+        assistant_centers: (F, A, 3) the assistant's collision spheres, frame by frame.
+        assistant_radii: (A,) their radii.
+        head_centers: (F, H, 3) the person's head and neck spheres, frame by frame.
+        head_radii: (H,) their radii.
+
+    Returns:
+        (F,) the smallest surface-to-surface distance; negative where they overlap (by
+        that much): a robot parked where the person's head then goes.
+    """
+    d = np.linalg.norm(assistant_centers[:, :, None] - head_centers[:, None], axis=3)
+    gap = d - assistant_radii[None, :, None] - head_radii[None, None, :]
+    return gap.reshape(len(gap), -1).min(axis=1)
+
+
 def _assistant_metrics(ctx, traj: dict, human_frame_q) -> dict:
     a = ctx.actors["assistant"]
     h = ctx.actors["human"]
@@ -339,10 +366,21 @@ def _assistant_metrics(ctx, traj: dict, human_frame_q) -> dict:
         if len(t) > 1:
             speeds.append(tool_speeds(t, pos))
     speeds, gap = np.concatenate(speeds), np.concatenate(gaps)
+    n = min(len(q), len(hq))
+    head = np.isin(np.array(h.tree.bodies)[h.tree.sphere_link], HEAD_BODIES)
+    clearance = head_clearance(
+        np.array([a.tree.sphere_centers(a.fk(qi)) for qi in q[:n]]),
+        a.tree.sphere_radius,
+        np.array([h.tree.sphere_centers(h.fk(qi))[head] for qi in hq[:n]]),
+        h.tree.sphere_radius[head],
+    )
     return {
         "effector": ", ".join(names),
         "peak_tool_speed_mps": round(float(speeds.max()), 4),
+        # from a grip point to the head's effector point (its centre)
         "closest_to_head_m": round(float(gap.min()), 4),
+        # from the assistant's whole collision surface to the head's and neck's
+        "head_clearance_m": round(float(clearance.min()), 4),
     }
 
 

@@ -72,8 +72,22 @@ def summary_table(m: dict) -> str:
             (
                 "assistant",
                 f"peak {a['effector']} speed {a['peak_tool_speed_mps']:.2f} m/s, "
-                f"closest to head {a['closest_to_head_m']:.2f} m",
+                f"closest to head {a['closest_to_head_m']:.2f} m (grip point to its centre)",
+            )
+        )
+        rows.append(
+            (
+                "head clearance",
+                _head_clearance(a.get("head_clearance_m")),
             )
         )
     width = max(len(k) for k, _ in rows)
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
+
+
+def _head_clearance(gap: float | None) -> str:
+    if gap is None:
+        return "not measured"
+    if gap < 0:
+        return f"OVERLAP: the assistant {100 * -gap:.1f} cm inside the head or neck"
+    return f"{100 * gap:.1f} cm between the assistant and the head or neck"

@@ -48,6 +48,7 @@ TABLE_METRICS = (
     "final_penetration.max_m",
     "assistant.peak_tool_speed_mps",
     "assistant.closest_to_head_m",
+    "assistant.head_clearance_m",
 )
 
 

@@ -68,6 +68,13 @@ def remaining_nodes(nodes: list[np.ndarray], start: np.ndarray, reached_m: float
     return ahead
 
 
+# A robot's last drag keyframe (where it waits while the person moves on) keeps clear of
+# the person's reference motion this far ahead (s): a hanger clamp parked beside the neck
+# ended up 10 cm inside the head once the person's next Track and Align moved it there.
+PARK_LOOKAHEAD_S = 3.0
+# ... and stops at most this far short of that node (m), or the drag fails.
+PARK_SHORT_LIMIT_M = 0.15
+
 # With another hand holding cloth, IK keyframes at most this far apart along the path:
 # the held hand is pinned at keyframes and drifts little between them.
 HOLD_STEP_M = 0.08
@@ -84,6 +91,40 @@ def held_drift(actor, path, holds) -> float:
     return round(worst, 4)
 
 
+def _robot_keyframe(a, active, eff, node, holds, obstacles, may_stop_short=False):
+    """The keyframe that puts ``eff`` at ``node``, and whether ``holds`` were kept.
+
+    A person's keyframe must meet its targets. A robot's holds are soft pulls on the
+    other clamps of its tool: where they make the node unreachable (a hanger's far end
+    near the head), the node comes first. Where even that fails and ``may_stop_short``
+    (the last node, checked against the person's upcoming poses), the robot stops as near
+    the node as it can while keeping clear, at most :data:`PARK_SHORT_LIMIT_M` short.
+    """
+    from planners.ik import PositionTarget
+
+    goal = PositionTarget(eff.link, eff.center, node)
+    try:
+        return solve_keyframe(a, active, [goal, *holds], obstacles=obstacles), True
+    except RuntimeError:
+        if not a.is_robot or not (holds or may_stop_short):
+            raise
+    if holds:
+        try:
+            return solve_keyframe(a, active, [goal], obstacles=obstacles), False
+        except RuntimeError:
+            if not may_stop_short:
+                raise
+    q = solve_keyframe(a, active, [goal], exact=False, obstacles=obstacles)
+    short = float(np.linalg.norm(a.effector_position(eff.name, q) - node))
+    if short > PARK_SHORT_LIMIT_M:
+        raise RuntimeError(
+            f"no keyframe at the drag node {np.round(node, 3).tolist()} that keeps clear of "
+            f"the person: the nearest stops {100 * short:.0f} cm short "
+            f"(limit {100 * PARK_SHORT_LIMIT_M:.0f} cm)"
+        )
+    return q, not holds
+
+
 class Drag(FollowPath):
     """``Drag(effector, {B_i})``."""
 
@@ -95,29 +136,31 @@ class Drag(FollowPath):
         if self.param("from_nearest"):
             nodes = remaining_nodes(nodes, hand)
         active = reaching_joints(a, eff.name)
-        from planners.ik import PositionTarget
-
         still, holds = holding_still(ctx, a, eff.name, active)
         active = active + still
         waypoints = densify(nodes, hand, HOLD_STEP_M) if holds else nodes
         # A robot keeps clear of the person, but for the limb it follows.
-        obstacles = ctx.obstacles_for(a, free_near=hand, free_bodies=tuple(self.param("along")))
+        along = tuple(self.param("along"))
+        obstacles = ctx.obstacles_for(a, free_near=hand, free_bodies=along)
+        # Where it stops it stays while the person moves on: that pose also keeps clear of
+        # where the person's reference motion goes next.
+        parked = ctx.obstacles_for(
+            a,
+            free_near=hand,
+            free_bodies=along,
+            lookahead_s=max(PARK_LOOKAHEAD_S, ctx.robot_lookahead_s),
+        )
         keys = []
         saved = a.q.copy()
+        dropped, short = 0, 0.0
         try:
-            dropped = 0
-            for node in waypoints:
-                goal = PositionTarget(eff.link, eff.center, node)
-                try:
-                    q = solve_keyframe(a, active, [goal, *holds], obstacles=obstacles)
-                except RuntimeError:
-                    if not a.is_robot or not holds:
-                        raise
-                    # A robot's holds are soft pulls on the other clamps of its tool: where
-                    # they make the node unreachable (a hanger's far end near the head),
-                    # the node comes first.
-                    q = solve_keyframe(a, active, [goal], obstacles=obstacles)
-                    dropped += 1
+            for k, node in enumerate(waypoints):
+                last = k == len(waypoints) - 1
+                obs = parked if last else obstacles
+                q, held = _robot_keyframe(a, active, eff, node, holds, obs, may_stop_short=last)
+                if last and a.is_robot:
+                    short = float(np.linalg.norm(a.effector_position(eff.name, q) - node))
+                dropped += not held
                 keys.append(q)
                 a.q = q  # warm-start the next keyframe from this one
         finally:
@@ -130,6 +173,7 @@ class Drag(FollowPath):
             "holding_still": [np.round(h.target, 3).tolist() for h in holds],
             "held_drift_m": held_drift(a, path, holds),
             "holds_dropped_at_nodes": dropped,
+            "stopped_short_of_last_node_m": round(short, 4),
             "nodes": [np.round(n, 3).tolist() for n in nodes],
             "legs": methods,
         }

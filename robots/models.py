@@ -136,12 +136,22 @@ HANGER_DROP_M = 0.12
 HANGER_RADIUS_M = 0.015
 HANGER_CLIP_RADIUS_M = 0.008
 HANGER_MASS_KG = 0.08
+# A soft pad at each clip's grip point, a foam roll along the bar (3 cm radius, 12 cm
+# long): the armhole's rim lies over it as it lies over a helper's hand, instead of
+# folding shut around a thin clip (measured at 2124 triangles, the hanger draft: with
+# the pads the person's hand is inside the left sleeve for 30% of the run, never without;
+# the left arm reaches 100% in, 62% without). The pads are collision spheres too, so
+# that planning keeps them off the person like the rest of the robot.
+HANGER_PAD_RADIUS_M = 0.03
+HANGER_PAD_HALF_LENGTH_M = 0.06
 
 
 def _with_hanger(link: Link, tool_offset: np.ndarray) -> Link:
     """``link`` carrying the hanger (link frame): the bar along the tool frame's y axis,
-    ``HANGER_DROP_M`` back along its z axis, and a clip from each end down to its grip point."""
+    ``HANGER_DROP_M`` back along its z axis, a clip from each end down to its grip point,
+    and a pad along the bar at each grip point."""
     w, r, c = HANGER_WIDTH_M / 2, HANGER_RADIUS_M, HANGER_CLIP_RADIUS_M
+    pr, pl = HANGER_PAD_RADIUS_M, HANGER_PAD_HALF_LENGTH_M
 
     def at(y: float, z: float) -> tuple[float, float, float]:
         return tuple(float(v) for v in (tool_offset @ [0.0, y, z, 1.0])[:3])
@@ -151,6 +161,8 @@ def _with_hanger(link: Link, tool_offset: np.ndarray) -> Link:
     for y in (-w, w):
         capsules.append(Capsule(at(y, -HANGER_DROP_M), at(y, 0.0), c))
         spheres += _spheres_along(at(y, -HANGER_DROP_M), at(y, 0.0), c, int(HANGER_DROP_M / c) + 1)
+        capsules.append(Capsule(at(y - pl, 0.0), at(y + pl, 0.0), pr))
+        spheres += _spheres_along(at(y - pl, 0.0), at(y + pl, 0.0), pr, int(2 * pl / pr) + 1)
     return replace(link, capsules=link.capsules + tuple(capsules), spheres=link.spheres + spheres)
 
 

@@ -191,3 +191,17 @@ def test_a_hand_counts_as_inside_only_where_the_sleeve_covers_it_not_the_wrist()
     V, F = _sleeve_along(wrist - 0.5 * d, d)
     assert M.dressed_fraction(np.array([wrist - 0.3 * d, wrist - 0.15 * d]), V, F) == 1.0
     assert not M.effector_inside(human, q, eff, "l_wrist_flexion", V, F)
+
+
+def test_head_clearance_is_the_surface_gap_and_goes_negative_inside_the_head():
+    head = np.array([[[0.0, 0.0, 1.65], [0.0, 0.0, 1.5]]] * 3)  # head and neck, 3 frames
+    head_r = np.array([0.1, 0.05])
+    # a 3 cm pad moving in from the side: 20 cm from the centre, 12 cm, then 5 cm
+    pad = np.array([[[0.2, 0, 1.65], [0.5, 0, 1.65]], [[0.12, 0, 1.65], [0.5, 0, 1.65]],
+                    [[0.05, 0, 1.65], [0.5, 0, 1.65]]])  # fmt: skip
+    gap = M.head_clearance(pad, np.array([0.03, 0.03]), head, head_r)
+    np.testing.assert_allclose(gap, [0.07, -0.01, -0.08], atol=1e-12)
+    # the neck counts too: a sphere beside the neck, well below the head
+    low = np.array([[[0.09, 0.0, 1.45]]] * 3)
+    np.testing.assert_allclose(M.head_clearance(low, np.array([0.02]), head, head_r),
+                               np.hypot(0.09, 0.05) - 0.07)  # fmt: skip

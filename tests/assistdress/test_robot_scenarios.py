@@ -51,6 +51,7 @@ def test_the_robot_keeps_its_tool_slow_and_away_from_the_head(robot_run):
     assert a["effector"] == "tool"
     assert a["peak_tool_speed_mps"] < 0.25
     assert a["closest_to_head_m"] > 0.15
+    assert a["head_clearance_m"] > 0.0  # no part of the robot ever inside the head or neck
 
 
 def test_the_robot_trajectory_passes_the_hardware_safety_check(robot_run):

@@ -363,7 +363,10 @@ def test_a_hanger_robot_turns_its_bar_about_the_clamp_that_still_holds(human):
             "assistant", hanger.tree, None, base, q0.copy(), None, 0.0,
             effectors_for(hanger), pairs, hanger,
         )  # fmt: skip
-        drag, path, r0 = _drag_holding(person, robot, "right_clamp", "left_clamp", 0.05, holding)
+        # 10 cm off the arm: the clamp's pad (3 cm, 2 cm clear of the person) and the bar
+        # swinging about the held clamp need that room at the shoulder; 5 cm off, the hold
+        # gives way at the last two nodes (holds_dropped_at_nodes) and the clamp drifts.
+        drag, path, r0 = _drag_holding(person, robot, "right_clamp", "left_clamp", 0.1, holding)
         end = path.poses[-1]
         node = drag.record.details["nodes"][-1]
         assert np.linalg.norm(robot.effector_position("left_clamp", end) - node) < 0.03
@@ -375,6 +378,51 @@ def test_a_hanger_robot_turns_its_bar_about_the_clamp_that_still_holds(human):
     free, _, _ = plan(holding=False)
     assert len(drag.record.details["holding_still"]) == 1
     assert least <= held < free - 0.02  # the held clamp stays nearer its place than a free one
+
+
+def test_a_robot_drag_stops_clear_of_where_the_persons_reference_takes_the_head(human):
+    from assistdress.build import effectors_for
+    from humans.motion import Keyframe, ReferenceMotion
+    from planners.context import ROBOT_CLEARANCE_M
+    from robots import get_robot
+
+    q = human.pose({"l_shoulder_abduction": 0.5}, human.standing())
+    # over the next 1.5 s the person leans left, toward where the drag ends at the shoulder
+    lean = ReferenceMotion(
+        human.tree,
+        q,
+        [Keyframe(0.0, {}), Keyframe(1.5, {"spine_lateral": 0.3, "neck_lateral": 0.4})],
+    )
+    ur = get_robot("ur5e")
+    base = np.array([[1.0, 0, 0, -0.6], [0, 1, 0, 0], [0, 0, 1, 1.85], [0, 0, 0, 1]])
+    q0 = np.radians([162.6, -8.4, 111.2, -177.8, -94.5, 73.2])
+    head = np.isin(np.array(human.tree.bodies)[human.tree.sphere_link], ["head", "neck"])
+
+    def drag_then_lean(motion):
+        person = _actor(human, q, motion)
+        robot = Actor(
+            "assistant", ur.tree, None, base, q0.copy(), None, 0.0,
+            effectors_for(ur), ur.tree.collision_pairs(ur.home), ur,
+        )  # fmt: skip
+        ctx = DressingContext(
+            None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
+        )
+        drag = _drag("assistant", "tool", ("l_forearm", "l_upperarm"), 0.05)
+        drag.record = SimpleNamespace(details={})
+        _, path = drag.plan(ctx)
+        rc = ur.tree.sphere_centers(robot.fk(path.poses[-1]))
+        gaps = []
+        for t in np.linspace(0.0, 3.0, 13):  # the robot waits there; the person leans
+            hc = human.tree.sphere_centers(human.tree.fk(lean.at(t)))[head]
+            d = np.linalg.norm(rc[:, None] - hc[None], axis=2)
+            gaps.append((d - ur.tree.sphere_radius[:, None] - human.tree.sphere_radius[head]).min())
+        return min(gaps), drag.record.details["stopped_short_of_last_node_m"]
+
+    blind, reached = drag_then_lean(None)  # the planner cannot see the lean coming
+    assert reached < 0.01 and blind < 0.0  # it parks at the shoulder; the person leans into it
+    gap, short = drag_then_lean(lean)
+    assert gap >= ROBOT_CLEARANCE_M - 2e-3  # it parks clear of the lean
+    assert 0.0 < short < 0.15  # as near the shoulder node as that allows
 
 
 def test_densify_splits_long_gaps_and_keeps_the_nodes():

@@ -9,7 +9,7 @@ import pytest
 from humans import Human
 from robots import get_robot, robot_names
 from robots.kinematics import rot_axis, transform
-from robots.models import HANGER_WIDTH_M
+from robots.models import HANGER_PAD_HALF_LENGTH_M, HANGER_PAD_RADIUS_M, HANGER_WIDTH_M
 
 # Universal Robots' published UR5e DH table (standard DH, m and rad).
 UR5E_D = [0.1625, 0.0, 0.0, 0.1333, 0.0997, 0.0996]
@@ -124,6 +124,34 @@ def test_ur5e_hanger_holds_cloth_at_both_ends_of_its_bar(ur5e):
     assert reach < 0.02  # a sphere sits on the clamp
     pairs = hanger.tree.collision_pairs(hanger.home)
     assert hanger.tree.penetration(hanger.home, pairs) <= 0.0
+
+
+def test_each_hanger_clip_has_a_pad_for_the_cloth_and_for_planning():
+    hanger = get_robot("ur5e", "hanger")
+    q = hanger.home + np.radians([10, -20, 30, -10, 20, 45])
+    T = hanger.tool_pose(q)
+    link = hanger.tree.links[hanger.tool_link]
+    Tl = hanger.tree.fk(q)[hanger.tool_link]
+
+    def world(p):
+        return Tl[:3, :3] @ np.asarray(p) + Tl[:3, 3]
+
+    pads = [c for c in link.capsules if c.radius == HANGER_PAD_RADIUS_M]
+    assert len(pads) == 2
+    centers = hanger.tree.sphere_centers(hanger.tree.fk(q))
+    radii = hanger.tree.sphere_radius
+    clamps = hanger.grip_point_positions(q)[1:]  # left (+y), right
+    for clamp, pad in zip(clamps, sorted(pads, key=lambda c: -c.a[1]), strict=True):
+        a, b = world(pad.a), world(pad.b)
+        # centred on the clip's grip point, along the bar
+        np.testing.assert_allclose((a + b) / 2, clamp, atol=1e-12)
+        np.testing.assert_allclose(np.abs((b - a) @ T[:3, 1]), 2 * HANGER_PAD_HALF_LENGTH_M)
+        # and planning sees it: pad-sized spheres cover it from end to end
+        on_pad = (radii == HANGER_PAD_RADIUS_M) & (
+            np.linalg.norm(np.cross(centers - a, b - a), axis=1) < 1e-9
+        )
+        ends = np.linalg.norm(centers[on_pad][:, None] - np.stack([a, b]), axis=2).min(axis=0)
+        assert on_pad.sum() >= 5 and ends.max() < 1e-9
 
 
 def test_unknown_tool():
