@@ -120,6 +120,7 @@ class Align(Action):
         self.prev_p: np.ndarray | None = None
         self.q_ref = self.actor.q.copy()
         self.ik = CollisionFreeIK(tree, self.actor.pairs, base=self.actor.base, weights=weights)
+        self.keepout = ctx.keepout_for(self.actor)  # the head keeps clear of a robot
         self.timing = {"feedback_ms": 0.0, "ik_ms": 0.0, "steps": 0}
         self.record.details = {
             "feedback": self.feedback_on,
@@ -189,6 +190,7 @@ class Align(Action):
             q_ref=self.q_ref,
             directions=[orientation_goal(self.eff.link, self.eff.center, self.eff.tip, d, 0.05)],
             dt=ctx.control_dt,
+            obstacles=self.keepout,
         )
         t2 = time.perf_counter()
         a.command(res.q)

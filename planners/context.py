@@ -154,6 +154,26 @@ class DressingContext:
                 f"no actor {name!r} in this scenario; expected one of: {', '.join(self.actors)}"
             ) from None
 
+    def keepout_for(self, actor: Actor, bodies: tuple[str, ...] = ("head", "neck")):
+        """A robot assistant's collision spheres as obstacles for the person's ``bodies``.
+
+        The person's feedback motions (Align, Stretch) are not known ahead, so a robot
+        parked beside them cannot plan clear of them (measured: the shipped UR5e scenario's
+        right Align brought the head 2.4 cm into the parked arm). The person keeps their
+        head and neck ``ROBOT_CLEARANCE_M`` clear of the robot as a person would; their
+        hands and arms still reach into the cloth it holds. ``None`` for an actor that is
+        not the person, or without a robot.
+        """
+        robots = [o for o in self.actors.values() if o is not actor and o.is_robot]
+        if actor.is_robot or actor.name != "human" or not robots:
+            return None
+        from planners.ik import SphereObstacles
+
+        c = np.concatenate([r.tree.sphere_centers(r.fk()) for r in robots])
+        r = np.concatenate([r.tree.sphere_radius + ROBOT_CLEARANCE_M for r in robots])
+        owner = np.array(actor.tree.bodies)[actor.tree.sphere_link]
+        return SphereObstacles(c, r, movers=np.flatnonzero(np.isin(owner, bodies)))
+
     def obstacles_for(
         self,
         actor: Actor,

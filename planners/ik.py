@@ -100,10 +100,16 @@ class Anchor:
 
 @dataclass(frozen=True)
 class SphereObstacles:
-    """World-fixed spheres the moving spheres must not penetrate (centres (k, 3), radii (k,))."""
+    """World-fixed spheres the moving spheres must not penetrate (centres (k, 3), radii (k,)).
+
+    ``movers``: the indices of the moving tree's spheres that keep clear of them (a
+    person's head and neck keep clear of a robot; their hands reach into what it holds);
+    all of them when None.
+    """
 
     centers: np.ndarray
     radii: np.ndarray
+    movers: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -369,6 +375,8 @@ class _Problem:
             self.obst_c = np.asarray(obstacles.centers, float).reshape(-1, 3)
             self.radius = np.concatenate([self.radius, np.asarray(obstacles.radii, float)])
             moving = np.flatnonzero(mv)
+            if obstacles.movers is not None:
+                moving = np.intersect1d(moving, obstacles.movers)
             oi = np.arange(m, m + len(self.obst_c))
             extra = np.stack(np.meshgrid(moving, oi, indexing="ij"), -1).reshape(-1, 2)
             cand = np.concatenate([cand, extra])

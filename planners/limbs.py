@@ -137,7 +137,10 @@ def plan_through(
     speed = speed_fraction * tree.max_velocity[idx]
     times, poses, methods = [0.0], [actor.q.copy()], []
     current = actor.q.copy()
-    for key in keyframes:
+    escape = _escape_pose(actor, idx, obstacles)
+    if escape is not None:
+        keyframes = [escape, *keyframes]
+    for k, key in enumerate(keyframes):
         is_free = sphere_collision_free(
             tree,
             actor.pairs,
@@ -145,7 +148,10 @@ def plan_through(
             idx,
             base=actor.base,
             obstacles=None if obstacles is None else (obstacles.centers, obstacles.radii),
+            obstacle_movers=None if obstacles is None else obstacles.movers,
         )
+        if escape is not None and k == 0:
+            is_free = _anywhere  # straight out of the overlap it starts in
         path = plan_path(
             is_free,
             current[idx],
@@ -155,7 +161,7 @@ def plan_through(
             seed=int(rng.integers(2**31)),
             max_speed=speed,
         )
-        methods.append(path.method)
+        methods.append("escape" if escape is not None and k == 0 else path.method)
         offset = times[-1]
         for t, qa in zip(path.times[1:], path.positions[1:], strict=True):
             q = current.copy()
@@ -169,6 +175,46 @@ def plan_through(
     elif times[-1] == 0:
         times = np.linspace(0.0, max(min_duration, 1e-3), len(times))
     return JointPath(times, np.array(poses)), methods
+
+
+def _anywhere(Q: np.ndarray) -> np.ndarray:
+    return np.ones(len(np.atleast_2d(Q)), dtype=bool)
+
+
+# How far clear of the obstacles an escape pose ends (m), so that RRT can start there.
+ESCAPE_CLEARANCE_M = 0.005
+
+
+def _escape_pose(actor, idx, obstacles) -> np.ndarray | None:
+    """The nearest pose clear of ``obstacles``, where the actor's pose overlaps them now.
+
+    A robot parked beside the person can find the person moved into it (the person's
+    feedback motions are not known ahead; see PARK_LOOKAHEAD_S in planners.drag), and a
+    person's head can start a motion inside a robot's keep-out: the next motion then
+    starts with a straight move out of the overlap to the nearest clear pose
+    (collision-free IK from where it is, no targets) instead of being refused because
+    its start is in collision. ``None`` where there is nothing to escape.
+    """
+    if obstacles is None:
+        return None
+    from planners.ik import CollisionFreeIK
+    from planners.rrt import PlanningError, sphere_collision_free
+
+    q = actor.q
+    is_free = sphere_collision_free(
+        actor.tree, actor.pairs, q, idx, base=actor.base,
+        obstacles=(obstacles.centers, obstacles.radii), obstacle_movers=obstacles.movers,
+    )  # fmt: skip
+    if is_free(q[idx][None])[0]:
+        return None
+    ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=ESCAPE_CLEARANCE_M)
+    res = ik.solve(q, idx, obstacles=obstacles)
+    if res.max_penetration > 1e-3 or not is_free(res.q[idx][None])[0]:
+        raise PlanningError(
+            f"the start configuration is in collision and no clear pose was found near it "
+            f"({res.message})"
+        )
+    return res.q
 
 
 def smooth_rest_to_rest(

@@ -50,6 +50,7 @@ def sphere_collision_free(
     obstacles: tuple[np.ndarray, np.ndarray] | None = None,
     clearance: float = 0.0,
     chunk: int = 256,
+    obstacle_movers: np.ndarray | None = None,
 ) -> Callable[[np.ndarray], np.ndarray | bool]:
     """A batch collision predicate over the active joints (the non-penetration of Eq. 1).
 
@@ -62,6 +63,7 @@ def sphere_collision_free(
         obstacles: optional world-fixed spheres ``(centers (k, 3), radii (k,))``.
         clearance: required gap between spheres (m).
         chunk: configurations per batched FK call.
+        obstacle_movers: the tree's spheres that keep clear of ``obstacles`` (all if None).
 
     Returns:
         ``is_free(QA)``: for QA (k, a) a (k,) bool array, for qa (a,) a bool.
@@ -79,6 +81,8 @@ def sphere_collision_free(
         static_c = np.concatenate([static_c, obst_c])
         radius = np.concatenate([radius, np.asarray(obstacles[1], float)])
         moving = np.flatnonzero(mv)
+        if obstacle_movers is not None:
+            moving = np.intersect1d(moving, obstacle_movers)
         oi = np.arange(m, m + len(obst_c))
         pairs = np.concatenate(
             [pairs, np.stack(np.meshgrid(moving, oi, indexing="ij"), -1).reshape(-1, 2)]

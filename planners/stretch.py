@@ -52,6 +52,7 @@ class Stretch(FollowPath):
         # Intermediate keyframes keep the hand close to a straight line along d, so that it
         # slides into the tube instead of sweeping an arc into its wall.
         reach = float(self.param("reach_m"))
+        keepout = ctx.keepout_for(a)  # the head keeps clear of a robot
         keys = []
         saved = a.q.copy()
         try:
@@ -63,12 +64,15 @@ class Stretch(FollowPath):
                     directions=stretch_goals(segments, d, weight=frac),
                     anchors=[Anchor(anchor_link, anchor_local)],
                     exact=False,
+                    obstacles=keepout,
                 )
                 keys.append(key)
                 a.q = key  # warm start, and the anchor holds relative to the previous keyframe
         finally:
             a.q = saved  # planning never moves the actor, even when it fails
-        path, methods = plan_through(a, keys, active, ctx.rng, float(self.param("duration_s")))
+        path, methods = plan_through(
+            a, keys, active, ctx.rng, float(self.param("duration_s")), obstacles=keepout
+        )
         self.record.details = {"stretch_direction": np.round(d, 3).tolist(), "legs": methods}
         return a, path
 

@@ -12,6 +12,7 @@ from planners.action import action_class
 from planners.align import goal_direction
 from planners.context import Actor, DressingContext, Effector
 from planners.drag import path_nodes
+from planners.limbs import limb_joints, spine_joints
 from planners.track import Track
 
 
@@ -487,3 +488,83 @@ def test_a_flat_foot_pushed_down_through_a_waistband_passes_through_it():
     assert passes_through(ankle, foot, above, band)  # its path down through the band
     beside = np.array([0.4, 0.0, 0.41])  # moving down outside the band
     assert not passes_through(beside + [-0.08, 0, 0], beside - [0, 0, 0.03], beside, band)
+
+
+def test_a_robot_the_person_moved_into_first_backs_out_then_plans_its_motion():
+    from planners.ik import SphereObstacles
+    from planners.limbs import plan_through
+    from planners.rrt import PlanningError, plan_path, sphere_collision_free
+    from robots import get_robot
+
+    ur = get_robot("ur5e")
+    pairs = ur.tree.collision_pairs(ur.home)
+    robot = Actor("assistant", ur.tree, None, np.eye(4), ur.home.copy(), None, 0.0, {}, pairs, ur)
+    tool = ur.tool_pose(ur.home)[:3, 3]
+    head = SphereObstacles(np.array([tool + [0.0, 0.0, -0.1]]), np.array([0.1]))  # on the tool
+    idx = list(range(6))
+    free = sphere_collision_free(ur.tree, pairs, ur.home, idx, obstacles=(head.centers, head.radii))
+    assert not free(ur.home[None])[0]
+    goal = ur.home + np.radians([40.0, -20.0, 0.0, 0.0, 0.0, 0.0])
+    assert free(goal[None])[0]
+    with pytest.raises(PlanningError, match="start configuration is in collision"):
+        plan_path(free, ur.home, goal, ur.tree.lower, ur.tree.upper)
+    path, methods = plan_through(
+        robot, [goal], ur.joint_names, np.random.default_rng(0), 1.0, obstacles=head
+    )
+    assert methods[0] == "escape" and len(methods) == 2
+    np.testing.assert_allclose(path.poses[-1], goal)
+    out = int(np.argmax(free(path.poses)))  # the first clear pose: where the escape ends
+    assert out > 0 and free(path.poses[out:]).all()  # clear from there on
+    # the escape is short: out of the overlap, not a detour
+    assert np.abs(path.poses[out] - ur.home).max() < np.radians(30)
+
+
+def test_the_persons_head_keeps_clear_of_a_robot_while_the_hands_reach_into_it(human):
+    from assistdress.build import effectors_for
+    from planners.ik import CollisionFreeIK, PositionTarget
+    from robots import get_robot
+
+    q = human.standing()
+    person = _actor(human, q)
+    ur = get_robot("ur5e")
+    base = np.array([[1.0, 0, 0, -0.6], [0, 1, 0, 0], [0, 0, 1, 1.85], [0, 0, 0, 1]])
+    robot = Actor(
+        "assistant", ur.tree, None, base, ur.home.copy(), None, 0.0, effectors_for(ur),
+        ur.tree.collision_pairs(ur.home), ur,
+    )  # fmt: skip
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": robot}, 1 / 60, np.random.default_rng(0)
+    )
+    keepout = ctx.keepout_for(person)
+    owner = np.array(human.tree.bodies)[human.tree.sphere_link]
+    assert set(owner[keepout.movers]) == {"head", "neck"}
+    assert len(keepout.radii) == len(ur.tree.sphere_radius)
+    assert ctx.keepout_for(robot) is None  # the robot plans with obstacles_for instead
+    helper = _helper(human, -0.7)
+    assert DressingContext(None, None, {"human": person, "assistant": helper}, 1 / 60,
+                           np.random.default_rng(0)).keepout_for(person) is None  # fmt: skip
+
+    # A robot sphere at the hand's target, and one 5 cm behind the head.
+    e = person.effector("l_hand")
+    hand = person.effector_position("l_hand")
+    T = person.fk()
+    head = T[human.tree.body_link("head"), :3, 3]
+    goal = hand + np.array([0.0, 0.0, 0.25])
+    obst = type(keepout)(np.array([goal, head + [-0.05, 0, 0]]), np.array([0.05, 0.05]))
+    active = human.tree.indices(limb_joints(human.tree, "l_hand") + spine_joints(human.tree))
+    ik = CollisionFreeIK(human.tree, person.pairs)
+
+    def solve(movers):
+        o = type(keepout)(obst.centers, obst.radii, movers=movers)
+        return ik.solve(q, active, [PositionTarget(e.link, e.center, goal)], obstacles=o)
+
+    heads = solve(keepout.movers)
+    assert heads.success and heads.max_penetration <= 1e-3  # the hand reaches into it ...
+    c = human.tree.sphere_centers(human.tree.fk(heads.q))[keepout.movers]
+    gap = (
+        np.linalg.norm(c[:, None] - obst.centers[None], axis=2)
+        - human.tree.sphere_radius[keepout.movers][:, None]
+        - obst.radii[None]
+    )
+    assert gap.min() >= -1e-3  # ... while the head moves out of the sphere behind it
+    assert not solve(None).success  # with every sphere kept clear the hand cannot get there
