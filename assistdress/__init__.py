@@ -8,13 +8,17 @@ different runs: the same scenario and seed dressed both arms of the 300-triangle
 an AVX2 machine and not on an AVX-512 one. With the pin the same seed gives the same
 metrics on both (the stored regression baselines pass on each). It takes effect only when
 this package is imported before numpy, as the ``assistdress`` command and the test suite
-do; :func:`blas_kernels` says what is in force.
+do; imported after numpy it warns and pins nothing (a script that imports ``planners``
+or numpy first runs on the CPU's own kernels, and its runs are not comparable with the
+command's); :func:`blas_kernels` says what is in force.
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import sys
+import warnings
 
 
 def _pin_blas_kernels() -> None:
@@ -28,6 +32,16 @@ def _pin_blas_kernels() -> None:
     except OSError:
         return
     if "avx2" in flags and "fma" in flags:
+        if "numpy" in sys.modules:
+            warnings.warn(
+                "assistdress was imported after numpy: OpenBLAS has already chosen its "
+                "kernels for this CPU, so runs in this process may differ from the "
+                "assistdress command's (import assistdress first, or set "
+                "OPENBLAS_CORETYPE=Haswell before starting Python)",
+                RuntimeWarning,
+                stacklevel=3,
+            )
+            return
         os.environ["OPENBLAS_CORETYPE"] = "Haswell"
 
 

@@ -47,6 +47,7 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "offset_m": ((int, float), False, 0.06),
         "duration_s": ((int, float), False, 2.0),
         "from_nearest": (bool, False, False),
+        "end_ahead_s": ((int, float), False, 0.0),
     },
     "reach": {
         "actor": (str, False, "human"),

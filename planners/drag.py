@@ -18,10 +18,11 @@ from planners.limbs import densify, holding_still, plan_through, reaching_joints
 from planners.traversal import FollowPath, solve_keyframe
 
 
-def path_nodes(actor, bodies, offset: float) -> list[np.ndarray]:
-    """World points just off the surface at each segment's parent joint."""
+def path_nodes(actor, bodies, offset: float, q: np.ndarray | None = None) -> list[np.ndarray]:
+    """World points just off the surface at each segment's parent joint (at pose ``q``,
+    the actor's current pose by default)."""
     tree = actor.tree
-    T = actor.fk()
+    T = actor.fk(q)
     torso = T[tree.body_link("torso"), :3, 3] if "torso" in tree.bodies else T[0, :3, 3]
     nodes = []
     for body in bodies:
@@ -132,7 +133,17 @@ class Drag(FollowPath):
         a = ctx.actor(self.param("actor"))
         eff = a.effector(self.param("effector"))
         hand = a.effector_position(eff.name)
-        nodes = path_nodes(ctx.actor("human"), self.param("along"), float(self.param("offset_m")))
+        person = ctx.actor("human")
+        offset = float(self.param("offset_m"))
+        nodes = path_nodes(person, self.param("along"), offset)
+        ahead = float(self.param("end_ahead_s") or 0.0)
+        if ahead > 0.0 and person.motion is not None:
+            # The drag ends where the last segment's joint will be once the person's
+            # reference has moved on that long: the dragger waits there while the person
+            # straightens up (a node beside the shoulder of a leaning person is beside the
+            # neck of the same person standing).
+            later = person.motion.at(person.clock + ahead)
+            nodes[-1] = path_nodes(person, self.param("along")[-1:], offset, q=later)[-1]
         if self.param("from_nearest"):
             nodes = remaining_nodes(nodes, hand)
         active = reaching_joints(a, eff.name)

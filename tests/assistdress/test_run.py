@@ -247,3 +247,8 @@ def test_importing_the_package_first_pins_the_blas_kernels_and_keeps_a_choice_ma
     env["OPENBLAS_CORETYPE"] = "Zen"
     got = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert got.stdout.strip() == "Zen", got.stderr
+    if expected == "Haswell":  # too late once numpy is loaded: it says so and pins nothing
+        late = "import numpy, assistdress; print(assistdress.blas_kernels())"
+        del env["OPENBLAS_CORETYPE"]
+        got = subprocess.run([sys.executable, "-c", late], env=env, capture_output=True, text=True)
+        assert got.stdout.strip() == "auto" and "imported after numpy" in got.stderr

@@ -568,3 +568,34 @@ def test_the_persons_head_keeps_clear_of_a_robot_while_the_hands_reach_into_it(h
     )
     assert gap.min() >= -1e-3  # ... while the head moves out of the sphere behind it
     assert not solve(None).success  # with every sphere kept clear the hand cannot get there
+
+
+def test_a_drag_can_end_where_the_limb_will_be_once_the_person_straightens(human):
+    from humans.motion import Keyframe, ReferenceMotion
+    from planners.drag import path_nodes
+
+    lean = human.pose({"l_shoulder_abduction": 0.5, "spine_lateral": -0.3}, human.standing())
+    # the person's reference straightens the spine over the next 1.5 s
+    up = ReferenceMotion(
+        human.tree, lean, [Keyframe(0.0, {}), Keyframe(1.5, {"spine_lateral": 0.0})]
+    )
+    person = _actor(human, lean, up)
+    helper = _helper(human, -0.7)
+    ctx = DressingContext(
+        None, None, {"human": person, "assistant": helper}, 1 / 60, np.random.default_rng(0)
+    )
+    along = ("l_forearm", "l_upperarm")
+    spec = _spec(
+        "drag", actor="assistant", effector="l_hand", along=along, offset_m=0.05,
+        duration_s=1.0, end_ahead_s=1.5,
+    )  # fmt: skip
+    drag = action_class("drag")(spec)
+    drag.record = SimpleNamespace(details={})
+    _, path = drag.plan(ctx)
+    now, later = path_nodes(person, along, 0.05), path_nodes(person, along, 0.05, q=up.at(1.5))
+    nodes = np.array(drag.record.details["nodes"])
+    np.testing.assert_allclose(nodes[0], now[0], atol=1e-3)  # the elbow where it is now
+    np.testing.assert_allclose(nodes[-1], later[-1], atol=1e-3)  # the shoulder upright
+    assert np.linalg.norm(later[-1] - now[-1]) > 0.05  # which is elsewhere
+    end = helper.effector_position("l_hand", path.poses[-1])
+    assert np.linalg.norm(end - later[-1]) < 0.03
