@@ -200,7 +200,8 @@ class DressingContext:
         follows that arm closely by design (the person's other parts, the head first,
         stay obstacles). People (the dressing
         character, a helper) are planned without: they touch cloth and each other as
-        people do. Returns ``None`` for an actor that is not a robot arm.
+        people do (but the person's head keeps clear of a robot: :meth:`keepout_for`).
+        Returns ``None`` for an actor that is not a robot arm.
         """
         if not actor.is_robot:
             return None

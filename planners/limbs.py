@@ -141,17 +141,19 @@ def plan_through(
     if escape is not None:
         keyframes = [escape, *keyframes]
     for k, key in enumerate(keyframes):
-        is_free = sphere_collision_free(
-            tree,
-            actor.pairs,
-            current,
-            idx,
-            base=actor.base,
-            obstacles=None if obstacles is None else (obstacles.centers, obstacles.radii),
-            obstacle_movers=None if obstacles is None else obstacles.movers,
-        )
-        if escape is not None and k == 0:
+        escaping = escape is not None and k == 0
+        if escaping:
             is_free = _anywhere  # straight out of the overlap it starts in
+        else:
+            is_free = sphere_collision_free(
+                tree,
+                actor.pairs,
+                current,
+                idx,
+                base=actor.base,
+                obstacles=None if obstacles is None else (obstacles.centers, obstacles.radii),
+                obstacle_movers=None if obstacles is None else obstacles.movers,
+            )
         path = plan_path(
             is_free,
             current[idx],
@@ -161,7 +163,7 @@ def plan_through(
             seed=int(rng.integers(2**31)),
             max_speed=speed,
         )
-        methods.append("escape" if escape is not None and k == 0 else path.method)
+        methods.append("escape" if escaping else path.method)
         offset = times[-1]
         for t, qa in zip(path.times[1:], path.positions[1:], strict=True):
             q = current.copy()
