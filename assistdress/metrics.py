@@ -143,6 +143,73 @@ def waistband_fit(
     }
 
 
+# A sleeveless garment's arm (a vest) counts as dressed when it is through its armhole
+# past the threshold and the armhole's centroid lies within this of the shoulder joint
+# (the generated vest worn as cut: 0.14 m, its armhole hanging 22 cm deep).
+ARMHOLE_AT_SHOULDER_M = 0.25
+
+
+def _fan_crossings(a: np.ndarray, b: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Where segment a-b crosses the triangle fan that spans a closed loop from its
+    centroid: the crossings' parameters along a-b (0 at a, 1 at b), sorted.
+
+    The fan follows the loop in 3D, so it spans a folded or crumpled opening as well as a
+    flat one. Measured on a vest run: with the Align test's best-fit plane instead, an
+    arm through its crumpled armhole (12 cm from the shoulder) read 0% for 3 s where the
+    fan reads 97%."""
+    c = loop.mean(axis=0)
+    p0, p1 = loop, np.roll(loop, -1, axis=0)
+    d = b - a
+    e1, e2 = p0 - c, p1 - c
+    h = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = a - c
+    u = inv * (h @ s)
+    qv = np.cross(s, e1)
+    v = inv * (qv @ d)
+    t = inv * np.einsum("ij,ij->i", e2, qv)
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
+    return np.sort(t[hit])
+
+
+def through_fraction(
+    limb_points: np.ndarray, loop_points: np.ndarray, beyond: np.ndarray | None = None
+) -> float:
+    """Share of the limb's length (polyline, distal to proximal) that has come out
+    through an opening with no tube behind it (a vest's armhole): from the distal end to
+    where the limb, followed from its proximal end, first crosses the surface the loop
+    spans (:func:`_fan_crossings`); 0 when it does not cross. With ``beyond`` (a point
+    inside the trunk past the proximal joint: an arm's clavicle root), an opening that
+    has slid past the proximal joint (an armhole in the armpit of a raised arm) counts
+    as the whole limb through, 1.0.
+
+    Example:
+        >>> t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
+        >>> ring = np.stack([np.full(12, 0.5), 0.1 * np.cos(t), 0.1 * np.sin(t)], axis=1)
+        >>> arm = np.array([[0.0, 0, 0], [0.6, 0, 0], [1.0, 0, 0]])  # wrist, elbow, shoulder
+        >>> through_fraction(arm, ring)  # the armhole at half the arm
+        0.5
+        >>> through_fraction(arm, ring + [2.0, 0, 0])  # the hand not through yet
+        0.0
+        >>> through_fraction(arm, ring + [0.7, 0, 0], beyond=[1.5, 0, 0])  # past the shoulder
+        1.0
+    """
+    pts = np.asarray(limb_points, dtype=float)
+    loop = np.asarray(loop_points, dtype=float)
+    if beyond is not None and len(_fan_crossings(np.asarray(beyond, float), pts[-1], loop)):
+        return 1.0
+    seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
+    total = float(seg.sum())
+    for k in range(len(pts) - 2, -1, -1):  # proximal segment first, from its proximal end
+        t = _fan_crossings(pts[k + 1], pts[k], loop)
+        if len(t):
+            along = float(seg[: k + 1].sum() - t[0] * seg[k])
+            return round(along / max(total, 1e-12), 6)
+    return 0.0
+
+
 def end_along_limb(limb_points: np.ndarray, end_loop: np.ndarray) -> float:
     """How far the end loop's centroid lies from the proximal joint, along the proximal
     segment (hip to knee, shoulder to elbow)."""
@@ -252,6 +319,10 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     edges = garment.edges()
     dressed_limbs = []
     for limb, (region, opening, end, chain) in LIMBS.items():
+        if region not in garment.regions and opening in garment.features and "arm" in limb:
+            ok = _armhole_limb(out, limb, human, garment, frame_q, frames, chain)
+            dressed_limbs.append(ok)
+            continue
         if region not in garment.regions or end not in garment.features:
             continue
         tube = tube_faces(garment.faces, garment.regions[region])
@@ -320,6 +391,30 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
     if "assistant" in ctx.actors:
         out["assistant"] = _assistant_metrics(ctx, traj, frame_q)
     return out
+
+
+def _armhole_limb(out: dict, limb: str, human, garment, frame_q, frames, chain) -> bool:
+    """An arm of a sleeveless garment: how much of it is through its armhole
+    (:func:`through_fraction`) over the run, and whether it ends dressed (past the
+    threshold, the armhole at the shoulder)."""
+    loop_ids = garment.features[LIMBS[limb][1]].vertices
+    root = f"{chain[0][0]}_clavicle_elevation"  # the clavicle's root, inside the trunk
+    hist = []
+    for q, f in zip(frame_q, frames, strict=True):
+        pts = _joint_points(human, q, (*chain, root))
+        hist.append(through_fraction(pts[:-1], f[loop_ids], beyond=pts[-1]))
+    shoulder = _joint_points(human, frame_q[-1], chain)[-1]
+    near = loop_near(frames[-1][loop_ids], shoulder)
+    ok = bool(hist[-1] >= DRESSED_THRESHOLD and near <= ARMHOLE_AT_SHOULDER_M)
+    out["limbs"][limb] = {
+        "dressed_fraction": round(hist[-1], 3),
+        "max_dressed_fraction": round(max(hist), 3),
+        "opening_to_proximal_joint_m": round(near, 3),
+        "measure": "through the armhole",
+        "dressed": ok,
+    }
+    out["history"][limb] = np.round(hist, 3).tolist()
+    return ok
 
 
 # The person's bodies an assistant's clearance is measured against.

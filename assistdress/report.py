@@ -31,7 +31,8 @@ def summary_table(m: dict) -> str:
         rows.append(
             (
                 limb,
-                f"{100 * d['dressed_fraction']:.0f}% in{cut} "
+                f"{100 * d['dressed_fraction']:.0f}% "
+                f"{d.get('measure', 'in')}{cut} "
                 f"({'dressed' if d['dressed'] else 'not dressed'}), "
                 f"opening {d['opening_to_proximal_joint_m']:.2f} m from the joint"
                 + (

@@ -205,3 +205,60 @@ def test_head_clearance_is_the_surface_gap_and_goes_negative_inside_the_head():
     low = np.array([[[0.09, 0.0, 1.45]]] * 3)
     np.testing.assert_allclose(M.head_clearance(low, np.array([0.02]), head, head_r),
                                np.hypot(0.09, 0.05) - 0.07)  # fmt: skip
+
+
+# -- a sleeveless garment: the arm through its armhole -------------------------------------
+def test_through_fraction_is_the_share_of_the_arm_past_the_armhole():
+    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+    ring = np.stack([np.zeros(16), 0.1 * np.cos(t), 0.1 * np.sin(t)], axis=1)
+    arm = np.array([[-0.6, 0.0, 0.0], [-0.3, 0.0, 0.0], [0.2, 0.0, 0.0]])  # wrist .. shoulder
+    assert M.through_fraction(arm, ring) == pytest.approx(0.75)
+    assert M.through_fraction(arm, ring + [0.1, 0, 0]) == pytest.approx(0.875)
+    assert M.through_fraction(arm, ring + [1.0, 0, 0]) == 0.0  # not reached yet
+    assert M.through_fraction(arm, ring + [0.0, 0.3, 0]) == 0.0  # beside the arm
+    # Slid past the shoulder (an armhole in the armpit of a raised arm): the whole arm.
+    assert M.through_fraction(arm, ring + [0.3, 0, 0], beyond=[0.5, 0.0, 0.0]) == 1.0
+    assert M.through_fraction(arm, ring, beyond=[0.5, 0.0, 0.0]) == pytest.approx(0.75)
+
+
+def test_a_folded_armhole_still_counts_the_arm_through_it():
+    # A ring folded along its middle, one half 0.25 m further along the arm: the surface
+    # the loop spans still has the arm through it, between the two halves.
+    t = np.linspace(0, 2 * np.pi, 24, endpoint=False)
+    ring = np.stack([0.25 * (np.sin(t) > 0), 0.1 * np.cos(t), 0.1 * np.sin(t)], axis=1)
+    arm = np.array([[-0.6, 0.0, 0.0], [-0.3, 0.0, 0.0], [0.4, 0.0, 0.0]])
+    assert 0.5 < M.through_fraction(arm, ring) < 1.0
+
+
+class _Standing:
+    """A planning actor stand-in for the metrics: the human model's forward kinematics."""
+
+    def __init__(self, human):
+        self.tree, self.effectors = human.tree, {}
+
+    def fk(self, q):
+        return self.tree.fk(q)
+
+
+@pytest.mark.parametrize(
+    ("shift", "dressed"),
+    [((0.0, 0.0, 0.0), True), ((-0.3, 0.0, 0.0), False), ((0.0, 0.0, 0.45), False)],
+)
+def test_a_vest_worn_dresses_both_arms_and_one_held_behind_or_above_does_not(shift, dressed):
+    from types import SimpleNamespace
+
+    from humans import BodyShape, Human
+    from sim.garments import GarmentSizing, make_garment
+
+    human = Human(BodyShape(1.75))
+    vest = make_garment("vest", GarmentSizing.for_human(human), 800)
+    frame = vest.vertices + np.array(shift)
+    q = human.standing()
+    models = SimpleNamespace(garment=vest, limbs_as_cut={})
+    ctx = SimpleNamespace(actors={"human": _Standing(human)})
+    traj = {"human": {"times": [0.0], "positions": [q.tolist()]}}
+    m = M.scenario_metrics(ctx, models, frame[None], np.array([0.0]), traj)
+    for limb in ("left_arm", "right_arm"):
+        assert m["limbs"][limb]["measure"] == "through the armhole"
+        assert m["limbs"][limb]["dressed"] is dressed, (limb, m["limbs"][limb])
+    assert m["all_limbs_dressed"] is dressed
