@@ -325,7 +325,11 @@ def _garment(sc: Scenario, human: Human) -> tuple[Garment, dict]:
     else:
         garment = make_garment(g.kind, GarmentSizing.for_human(human), g.triangles)
     yaw = np.radians(sc.human.yaw_deg + g.yaw_deg)
-    R = rot_axis(Z, yaw) @ rot_axis(np.array([0.0, 1.0, 0.0]), np.radians(g.pitch_deg))
+    R = (
+        rot_axis(Z, yaw)
+        @ rot_axis(np.array([0.0, 1.0, 0.0]), np.radians(g.pitch_deg))
+        @ rot_axis(np.array([1.0, 0.0, 0.0]), np.radians(g.roll_deg))
+    )
     x, y = sc.human.position
     offset = rot_axis(Z, np.radians(sc.human.yaw_deg)) @ np.array(g.offset)
     return garment.transformed(R, np.array([x, y, 0.0]) + offset), limbs_as_cut(human, garment)

@@ -174,6 +174,7 @@ class GarmentSpec:
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_deg: float = 0.0
     pitch_deg: float = 0.0
+    roll_deg: float = 0.0
     pinned: tuple[str, ...] = ()  # features held fixed in the world from the start
 
 
@@ -390,6 +391,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         offset=g.vector("offset", 3, [0.0, 0.0, 0.0]),
         yaw_deg=g.number("yaw_deg", 0.0, -360, 360),
         pitch_deg=g.number("pitch_deg", 0.0, -90, 90),
+        roll_deg=g.number("roll_deg", 0.0, -180, 180),
         pinned=tuple(pinned),
     )
     g.done()

@@ -115,11 +115,14 @@ JACKET = TorsoStyle(
     cuff_ease=0.03,
     material="denim",
 )
+# The vest is cut open like the robe (its fronts at the sides of the chest): hung 12 cm
+# behind the person to be put on, a 2k vest with its fronts 0.25 rad apart starts with 216
+# vertices up to 7 cm inside the body's spheres; cut open at 1.05 rad, 24 up to 1.5 cm.
 VEST = TorsoStyle(
     "vest",
     hem_z_offset=0.02,
     ease=0.05,
-    front_gap=0.25,
+    front_gap=1.05,
     sleeves=False,
     armhole_depth=0.22,
     material="cotton",

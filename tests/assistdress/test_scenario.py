@@ -551,3 +551,14 @@ def test_robot_lookahead_key():
     )
     helper = "[assistant]\nkind = 'human'\nposition = [-0.75, 0, 0]\nlookahead_s = 1\n[motion]"
     assert_names(error_of(replace("[motion]", helper)), "[assistant].lookahead_s", "only a robot")
+
+
+def test_a_garment_turns_by_roll_then_pitch_then_yaw_about_the_feet():
+    base = build(MINIMAL).garment.vertices
+    turns = "roll_deg = 90\npitch_deg = 90\nyaw_deg = 90\noffset = [0.0, 0.0, 1.0]"
+    turned = build(replace("triangles = 300", f"triangles = 300\n{turns}")).garment.vertices
+    # roll +90 about x: (x, y, z) -> (x, -z, y); pitch +90 about y: -> (y, -z, -x);
+    # yaw +90 about z: -> (z, y, -x); then 1 m up.
+    want = np.stack([base[:, 2], base[:, 1], 1.0 - base[:, 0]], axis=1)
+    np.testing.assert_allclose(turned, want, atol=1e-9)
+    assert_names(error_of(replace("triangles = 300", "triangles = 300\nroll_deg = 200")), "roll_deg")
