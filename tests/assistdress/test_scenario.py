@@ -561,4 +561,6 @@ def test_a_garment_turns_by_roll_then_pitch_then_yaw_about_the_feet():
     # yaw +90 about z: -> (z, y, -x); then 1 m up.
     want = np.stack([base[:, 2], base[:, 1], 1.0 - base[:, 0]], axis=1)
     np.testing.assert_allclose(turned, want, atol=1e-9)
-    assert_names(error_of(replace("triangles = 300", "triangles = 300\nroll_deg = 200")), "roll_deg")
+    assert_names(
+        error_of(replace("triangles = 300", "triangles = 300\nroll_deg = 200")), "roll_deg"
+    )
