@@ -390,6 +390,12 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                     f"{where}.along",
                     f"unknown body segment {body!r}; expected one of: {', '.join(sorted(set(m.human.tree.bodies)))}",
                 )
+        if act.get("outward") and act.get("side") is None:
+            raise _err(
+                sc,
+                f"{where}.outward",
+                "needs 'side': the region the effector goes out of (e.g. side = \"torso\")",
+            )
         anchor = act.get("anchor")
         if anchor is not None and anchor not in set(m.human.tree.bodies):
             raise _err(sc, f"{where}.anchor", f"unknown body segment {anchor!r}")

@@ -17,7 +17,10 @@ Every control step:
    effector's centre (going into the tube) or its parent joint (coming out of its far
    end) (:func:`planners.geometry.surrounded`). A folded or crumpled opening can put its
    best-fit polygon where there is no way into the tube: the hand then crosses the plane
-   outside the sleeve, and without this test the alignment would end there.
+   outside the sleeve, and without this test the alignment would end there. With
+   ``outward`` (an opening with no tube behind it, such as a vest's armhole) the crossing
+   counts only while the effector moves out of the ``side`` region: along the loop's
+   normal that points away from that region's centroid.
 
 With ``feedback = false`` (the paper's ablation) ``d`` points straight at the feature's
 centroid. A time limit ends a failed alignment with a recorded failure.
@@ -30,7 +33,7 @@ import time
 import numpy as np
 
 from planners.action import Action
-from planners.geometry import segment_crosses_loop, surrounded, tube_faces
+from planners.geometry import fit_plane, segment_crosses_loop, surrounded, tube_faces
 from planners.limbs import limb_joints, spine_joints
 
 
@@ -112,6 +115,9 @@ class Align(Action):
             spine = spine_joints(tree)
             self.active += spine
             weights[tree.indices(spine)] = 20.0
+        self.outward = bool(self.param("outward", False))
+        side = self.param("side")
+        self.side_ids = np.flatnonzero(ctx.garment.region(side)) if side else None
         inside = self.param("inside")
         self.inside_faces = (
             tube_faces(ctx.garment.faces, ctx.garment.region(inside)) if inside else None
@@ -149,6 +155,21 @@ class Align(Action):
         point = p if (tube - opening) @ way > 0 else parent
         return bool(surrounded(point[None], axis[None], cloth, self.inside_faces)[0])
 
+    def _going_out(
+        self, parent: np.ndarray, p: np.ndarray, cloth: np.ndarray, prev: np.ndarray | None
+    ) -> bool:
+        """Whether the effector moves out of the ``side`` region through the opening
+        (always true without ``outward``): its path (or, before it has one, its
+        parent-to-centre axis) along the loop's normal turned away from the region."""
+        if not self.outward:
+            return True
+        loop = cloth[self.feature.vertices]
+        _, normal = fit_plane(loop)
+        if (loop.mean(axis=0) - cloth[self.side_ids].mean(axis=0)) @ normal < 0:
+            normal = -normal
+        way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else p - parent
+        return bool(way @ normal > 0)
+
     def _direction(self, ctx, p: np.ndarray, cloth: np.ndarray):
         centroid = cloth[self.feature.vertices].mean(axis=0)
         straight = centroid - p
@@ -172,7 +193,7 @@ class Align(Action):
         loop = cloth[self.feature.vertices]
         prev, self.prev_p = self.prev_p, p
         if passes_through(parent, p, prev, loop):
-            if self._inside(parent, p, cloth, prev):
+            if self._inside(parent, p, cloth, prev) and self._going_out(parent, p, cloth, prev):
                 self.record.details.update(self._summary())
                 return self.finish(ctx)
             self.false_crossings += 1

@@ -564,3 +564,12 @@ def test_a_garment_turns_by_roll_then_pitch_then_yaw_about_the_feet():
     assert_names(
         error_of(replace("triangles = 300", "triangles = 300\nroll_deg = 200")), "roll_deg"
     )
+
+
+def test_an_outward_align_needs_the_region_it_goes_out_of():
+    text = (
+        MINIMAL
+        + '[[actions]]\ntype = "align"\neffector = "l_hand"\nfeature = "left_armhole"\noutward = true\n'
+    )
+    assert_names(error_of(text, build), "actions[1] (align).outward", "needs 'side'")
+    build(text.replace("outward = true", 'outward = true\nside = "torso"'))

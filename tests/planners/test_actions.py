@@ -477,6 +477,26 @@ def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_
     assert plain._inside(wrist, hand, g.vertices)
 
 
+def test_an_outward_align_counts_a_crossing_only_going_out_of_the_side_region():
+    from planners.align import Align
+    from sim.garments import make_garment
+
+    g = make_garment("vest", target_triangles=600)
+    loop = g.vertices[g.features["left_armhole"].vertices]
+    c = loop.mean(axis=0)  # the left armhole, at +y: out of the vest is toward +y
+    align = Align(_spec("align", effector="l_hand", feature="left_armhole", side="torso"))
+    align.feature = g.feature("left_armhole")
+    align.side_ids = np.flatnonzero(g.region("torso"))
+    inner, outer = c - [0.0, 0.05, 0.0], c + [0.0, 0.05, 0.0]
+    align.outward = True
+    assert align._going_out(inner, outer, g.vertices, prev=inner)  # hand out through it
+    assert not align._going_out(outer, inner, g.vertices, prev=outer)  # into the vest
+    assert not align._going_out(inner, outer, g.vertices, prev=outer + [0.0, 0.02, 0.0])
+    assert align._going_out(inner, outer, g.vertices, prev=None)  # no path yet: its axis
+    align.outward = False  # off (the default): either way counts
+    assert align._going_out(outer, inner, g.vertices, prev=outer)
+
+
 def test_a_flat_foot_pushed_down_through_a_waistband_passes_through_it():
     from planners.align import passes_through
 
