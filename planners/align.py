@@ -33,7 +33,7 @@ import time
 import numpy as np
 
 from planners.action import Action
-from planners.geometry import fit_plane, segment_crosses_loop, surrounded, tube_faces
+from planners.geometry import outward_normal, segment_crosses_loop, surrounded, tube_faces
 from planners.limbs import limb_joints, spine_joints
 
 
@@ -163,10 +163,7 @@ class Align(Action):
         parent-to-centre axis) along the loop's normal turned away from the region."""
         if not self.outward:
             return True
-        loop = cloth[self.feature.vertices]
-        _, normal = fit_plane(loop)
-        if (loop.mean(axis=0) - cloth[self.side_ids].mean(axis=0)) @ normal < 0:
-            normal = -normal
+        normal = outward_normal(cloth[self.feature.vertices], cloth[self.side_ids])
         way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else p - parent
         return bool(way @ normal > 0)
 

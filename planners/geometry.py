@@ -86,6 +86,16 @@ def segment_plane_intersection(
     return a + s * (b - a)
 
 
+def outward_normal(loop_points: np.ndarray, region_points: np.ndarray) -> np.ndarray:
+    """The unit normal of a loop's best-fit plane that points away from the centroid of
+    ``region_points`` (the garment region on one side of the opening): the way out."""
+    loop = np.asarray(loop_points, dtype=float)
+    _, normal = fit_plane(loop)
+    if (loop.mean(axis=0) - np.asarray(region_points, dtype=float).mean(axis=0)) @ normal < 0:
+        normal = -normal
+    return normal
+
+
 def segment_crosses_loop(a: np.ndarray, b: np.ndarray, loop_points: np.ndarray) -> bool:
     """The alignment success test: segment a-b (parent joint -> end-effector centre)
     crosses the best-fit plane of ``loop_points`` (k, 3, in loop order) inside the polygon
