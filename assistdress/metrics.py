@@ -7,7 +7,9 @@ quarter of the leg), so a leg is judged against what its tube covers worn as cut
 (:func:`limbs_as_cut`). A point on the limb is inside the
 tube when the tube's triangles surround it: rays fanned out across the limb from that
 point hit the tube in (nearly) every direction (:func:`surrounded`). This needs no
-topology from the deformed cloth, so it holds however the sleeve folds.
+topology from the deformed cloth, so it holds however the sleeve folds. An arm of a
+sleeveless garment (a vest) has no tube around it: it is judged by how much of it has come
+out through its armhole (:func:`through_fraction`).
 """
 
 from __future__ import annotations
