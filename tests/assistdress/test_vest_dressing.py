@@ -1,5 +1,7 @@
-"""The self-dressing vest (sim tier, slow): the shipped scenario, played to its end at its
-own resolution (576 triangles), must dress both arms.
+"""The self-dressing vest on a coarse mesh (sim tier, slow): the shipped vest's queue, held
+by the back of the collar (`tests/assistdress/scenarios/vest-576.toml`, 576 triangles),
+played to its end, must dress both arms. The shipped 2k vest is checked by the `full`
+regression suite (`baselines/full/vest.json`); its placement drops a 576-triangle vest.
 
 What "dressed" means for a sleeveless garment is in :func:`assistdress.metrics.
 through_fraction`: the share of the arm that has come out through its armhole, with the
@@ -9,6 +11,7 @@ armhole ending near the shoulder.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
@@ -17,11 +20,13 @@ from assistdress.scenario import load_scenario
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
+SCENARIO = Path(__file__).parent / "scenarios" / "vest-576.toml"
+
 
 @pytest.fixture(scope="module")
 def vest_run(tmp_path_factory):
     return run_scenario(
-        load_scenario("vest"),
+        load_scenario(SCENARIO),
         video=False,
         quiet=True,
         folder=tmp_path_factory.mktemp("vest") / "run",
