@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from planners.geometry import surrounded, tube_faces  # noqa: F401  (part of this API)
+from planners.geometry import fan_crossings, surrounded, tube_faces  # noqa: F401  (part of this API)
 
 # A limb counts as dressed above this fraction: the sleeve covers the forearm and most of
 # the upper arm (a robe's sleeve ends a few cm short of the wrist by design).
@@ -151,41 +151,16 @@ def waistband_fit(
 ARMHOLE_AT_SHOULDER_M = 0.25
 
 
-def _fan_crossings(a: np.ndarray, b: np.ndarray, loop: np.ndarray) -> np.ndarray:
-    """Where segment a-b crosses the triangle fan that spans a closed loop from its
-    centroid: the crossings' parameters along a-b (0 at a, 1 at b), sorted.
-
-    The fan follows the loop in 3D, so it spans a folded or crumpled opening as well as a
-    flat one. Measured on a vest run: with the Align test's best-fit plane instead, an
-    arm through its crumpled armhole (12 cm from the shoulder) read 0% for 3 s where the
-    fan reads 97%."""
-    c = loop.mean(axis=0)
-    p0, p1 = loop, np.roll(loop, -1, axis=0)
-    d = b - a
-    e1, e2 = p0 - c, p1 - c
-    h = np.cross(d, e2)
-    det = np.einsum("ij,ij->i", e1, h)
-    ok = np.abs(det) > 1e-12
-    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-    s = a - c
-    u = inv * (h @ s)
-    qv = np.cross(s, e1)
-    v = inv * (qv @ d)
-    t = inv * np.einsum("ij,ij->i", e2, qv)
-    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
-    return np.sort(t[hit])
-
-
 def through_fraction(
     limb_points: np.ndarray, loop_points: np.ndarray, beyond: np.ndarray | None = None
 ) -> float:
     """Share of the limb's length (polyline, distal to proximal) that has come out
     through an opening with no tube behind it (a vest's armhole): from the distal end to
     where the limb, followed from its proximal end, first crosses the surface the loop
-    spans (:func:`_fan_crossings`); 0 when it does not cross. With ``beyond`` (a point
-    inside the trunk past the proximal joint: an arm's clavicle root), an opening that
-    has slid past the proximal joint (an armhole in the armpit of a raised arm) counts
-    as the whole limb through, 1.0.
+    spans (:func:`planners.geometry.fan_crossings`); 0 when it does not cross. With
+    ``beyond`` (a point inside the trunk past the proximal joint: an arm's clavicle root),
+    an opening that has slid past the proximal joint (an armhole in the armpit of a raised
+    arm) counts as the whole limb through, 1.0.
 
     Example:
         >>> t = np.linspace(0, 2 * np.pi, 12, endpoint=False)
@@ -200,12 +175,12 @@ def through_fraction(
     """
     pts = np.asarray(limb_points, dtype=float)
     loop = np.asarray(loop_points, dtype=float)
-    if beyond is not None and len(_fan_crossings(np.asarray(beyond, float), pts[-1], loop)):
+    if beyond is not None and len(fan_crossings(np.asarray(beyond, float), pts[-1], loop)):
         return 1.0
     seg = np.linalg.norm(np.diff(pts, axis=0), axis=1)
     total = float(seg.sum())
     for k in range(len(pts) - 2, -1, -1):  # proximal segment first, from its proximal end
-        t = _fan_crossings(pts[k + 1], pts[k], loop)
+        t = fan_crossings(pts[k + 1], pts[k], loop)
         if len(t):
             along = float(seg[: k + 1].sum() - t[0] * seg[k])
             return round(along / max(total, 1e-12), 6)

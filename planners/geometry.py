@@ -109,6 +109,31 @@ def segment_crosses_loop(a: np.ndarray, b: np.ndarray, loop_points: np.ndarray) 
     return point_in_polygon(project_to_plane(hit, origin, normal)[0], polygon)
 
 
+def fan_crossings(a: np.ndarray, b: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Where segment a-b crosses the triangle fan that spans a closed loop from its
+    centroid: the crossings' parameters along a-b (0 at a, 1 at b), sorted.
+
+    The fan follows the loop in 3D, so it spans a folded or crumpled opening as well as a
+    flat one (:func:`segment_crosses_loop`'s best-fit plane does not: measured on a vest
+    run, an arm through its crumpled armhole, 12 cm from the shoulder, read 0% for 3 s
+    that way where the fan reads 97%)."""
+    c = loop.mean(axis=0)
+    p0, p1 = loop, np.roll(loop, -1, axis=0)
+    d = b - a
+    e1, e2 = p0 - c, p1 - c
+    h = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, h)
+    ok = np.abs(det) > 1e-12
+    inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+    s = a - c
+    u = inv * (h @ s)
+    qv = np.cross(s, e1)
+    v = inv * (qv @ d)
+    t = inv * np.einsum("ij,ij->i", e2, qv)
+    hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t >= 0) & (t <= 1)
+    return np.sort(t[hit])
+
+
 def surrounded(
     points: np.ndarray,
     axes: np.ndarray,
