@@ -318,8 +318,16 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         frac = hist[-1]
         as_cut = models.limbs_as_cut.get(limb)  # legs only (MEASURED_AS_CUT)
         covered = 0.0
+        cut_hist = None
         if as_cut is not None:
-            covered = dressed_fraction(pts, final, tube, span=tuple(as_cut["span"]))
+            span = tuple(as_cut["span"])
+            # A leg is judged by this share, so its history is the one to plot (the whole
+            # leg's share of shorts worn as cut is about a quarter).
+            cut_hist = [
+                dressed_fraction(_joint_points(human, q, chain), f, tube, span=span)
+                for q, f in zip(frame_q, frames, strict=True)
+            ]
+            covered = cut_hist[-1]
         ok = limb_dressed(frac, end_beyond, end_from_proximal, as_cut, covered)
         out["limbs"][limb] = {
             "dressed_fraction": round(frac, 3),
@@ -333,6 +341,9 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
             out["limbs"][limb]["end_from_proximal_joint_m"] = round(end_from_proximal, 3)
             out["limbs"][limb]["as_cut"] = as_cut
         out["history"][limb] = np.round(hist, 3).tolist()
+        if cut_hist is not None:
+            out["history"][f"{limb}_cut_covered"] = np.round(cut_hist, 3).tolist()
+            out["limbs"][limb]["max_cut_covered_fraction"] = round(max(cut_hist), 3)
         if LIMB_EFFECTORS[limb] in getattr(human, "effectors", {}):
             # Whether the hand (foot) itself is in its tube: an Align can cross an opening
             # with the hand outside the sleeve (docs/resolution.md), which the fraction
@@ -471,7 +482,9 @@ def write_plots(folder: Path, metrics: dict) -> None:
     t = hist["times"]
     for limb in LIMBS:
         if limb in hist:
-            (line,) = ax1.plot(t, hist[limb], label=limb.replace("_", " "))
+            cut = hist.get(f"{limb}_cut_covered")  # a leg: judged against its cut
+            label = limb.replace("_", " ") + (" (of what its tube covers as cut)" if cut else "")
+            (line,) = ax1.plot(t, cut or hist[limb], label=label)
             inside = hist.get(f"{limb}_effector_inside")
             if inside:  # a strip under the axis: where the hand (foot) is in its tube
                 y = -0.04 - 0.03 * (list(LIMBS).index(limb) % 4)

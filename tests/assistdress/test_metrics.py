@@ -262,3 +262,27 @@ def test_a_vest_worn_dresses_both_arms_and_one_held_behind_or_above_does_not(shi
         assert m["limbs"][limb]["measure"] == "through the armhole"
         assert m["limbs"][limb]["dressed"] is dressed, (limb, m["limbs"][limb])
     assert m["all_limbs_dressed"] is dressed
+
+
+def test_a_legs_history_is_the_share_of_what_its_tube_covers_as_cut(shorts_on_person, tmp_path):
+    # Shorts pulled from the knees to the waist over three frames: the leg's judged share
+    # (of the stretch its tube covers worn as cut) goes 0 -> 1, while the whole leg's
+    # share stays near a quarter; the plot draws the judged one.
+    from types import SimpleNamespace
+
+    human, shorts, as_cut = shorts_on_person
+    frames = np.stack([shorts.vertices + [0.0, 0.0, dz] for dz in (-0.45, -0.2, 0.0)])
+    q = human.standing()
+    models = SimpleNamespace(garment=shorts, limbs_as_cut=as_cut)
+    ctx = SimpleNamespace(actors={"human": _Standing(human)})
+    traj = {"human": {"times": [0.0], "positions": [q.tolist()]}}
+    m = M.scenario_metrics(ctx, models, frames, np.array([0.0, 0.5, 1.0]), traj)
+    for limb in ("left_leg", "right_leg"):
+        cut = m["history"][f"{limb}_cut_covered"]
+        assert cut[0] == 0.0 and cut[-1] >= 0.7, cut
+        assert cut[-1] == m["limbs"][limb]["cut_covered_fraction"]
+        assert m["limbs"][limb]["max_cut_covered_fraction"] == max(cut)
+        assert max(m["history"][limb]) < 0.5 and m["limbs"][limb]["dressed"]
+    m["scenario"], m["triangles"] = "shorts", shorts.n_triangles
+    M.write_plots(tmp_path, m)
+    assert (tmp_path / "progress.png").stat().st_size > 0
