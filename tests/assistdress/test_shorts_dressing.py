@@ -1,0 +1,60 @@
+"""The standing shorts (sim tier, slow): the shipped `shorts-standing` scenario (600
+triangles, about 90 s here), played to its end, must put both legs through their leg
+tubes and the waistband at the waist. The `full` regression suite compares the same run
+with `baselines/full/shorts-standing.json`.
+
+What "dressed" means for a leg is in :func:`assistdress.metrics.limb_dressed`: the stretch
+of leg the tube covers when worn as cut is inside the tube, with the leg opening no higher
+than where it sits worn.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from assistdress.runner import run_scenario
+from assistdress.scenario import load_scenario
+
+pytestmark = [pytest.mark.sim, pytest.mark.slow]
+
+
+@pytest.fixture(scope="module")
+def shorts_run(tmp_path_factory):
+    sc = load_scenario("shorts-standing")  # the shipped file, by name
+    return run_scenario(
+        sc, video=False, quiet=True, folder=tmp_path_factory.mktemp("shorts") / "run"
+    )
+
+
+def test_every_action_succeeds_and_little_cloth_is_left_inside_the_body(shorts_run):
+    m = shorts_run.metrics
+    assert m["status"] == "ok", m["reason"]
+    assert m["actions_failed"] == 0
+    assert m["final_penetration"]["fraction_over_5mm"] < 0.02
+
+
+def test_both_legs_end_in_their_tubes_with_the_waistband_at_the_waist(shorts_run):
+    m = shorts_run.metrics
+    for limb in ("left_leg", "right_leg"):
+        d = m["limbs"][limb]
+        assert d["dressed"], (limb, d)
+        assert d["cut_covered_fraction"] >= 0.7, (limb, d)
+    assert m["all_limbs_dressed"]
+    assert m["waistband"]["around_trunk"] and m["waistband"]["at_waist"], m["waistband"]
+
+
+def test_each_leg_goes_in_only_after_its_foot_finds_the_waistband(shorts_run):
+    # Held in front of the person, the shorts surround neither leg; the foot's Align and
+    # the step down through the shorts put each leg in, so the result is the queue's.
+    m = shorts_run.metrics
+    hist, times = m["history"], m["history"]["times"]
+    actions = json.loads((shorts_run.folder / "actions.json").read_text())
+    aligns = {
+        a["description"].split("effector=")[1][:6]: a for a in actions if a["type"] == "align"
+    }
+    for limb, foot in (("left_leg", "l_foot"), ("right_leg", "r_foot")):
+        start = aligns[foot]["start_time_s"]
+        before = [f for f, t in zip(hist[limb], times, strict=True) if t <= start]
+        assert max(before) < 0.1, (limb, max(before))
