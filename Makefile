@@ -29,7 +29,7 @@ lint: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python bench/cloth_step.py
 	$(BIN)/python bench/control_step.py
-	$(BIN)/python bench/report.py
+	$(BIN)/python bench/report.py baselines/full
 
 clean:
 	rm -rf $(VENV) runs build *.egg-info

@@ -13,6 +13,7 @@ Writes ``report.md``, ``report.json`` and ``cost_vs_triangles.png`` into ``--out
 (default ``bench/results/``).
 
     python bench/report.py runs/robe-assisted-20260101-120000 runs/sweep/robe-* [--run-cloth-step]
+    python bench/report.py baselines/full   # Table 2 from the full suite's recorded runs
 """
 
 from __future__ import annotations
@@ -119,7 +120,9 @@ def duration(seconds: float | None) -> str:
 
 
 def find_metrics(paths: list[str]) -> list[Path]:
-    """``metrics.json`` files: given directly, in a run folder, or one level below."""
+    """``metrics.json`` files: given directly, in a run folder, or one level below; or a
+    regression suite's baselines (``baselines/full``: one JSON per case, its recorded
+    metrics under ``"metrics"``)."""
     out: list[Path] = []
     for p in map(Path, paths):
         if p.is_file():
@@ -127,9 +130,11 @@ def find_metrics(paths: list[str]) -> list[Path]:
         elif (p / "metrics.json").is_file():
             out.append(p / "metrics.json")
         elif p.is_dir():
-            found = sorted(p.glob("*/metrics.json"))
+            found = sorted(p.glob("*/metrics.json")) or sorted(p.glob("*.json"))
             if not found:
-                raise SystemExit(f"report: {p}: no metrics.json in it or its sub-folders")
+                raise SystemExit(
+                    f"report: {p}: no metrics.json in it or its sub-folders, and no baselines"
+                )
             out += found
         else:
             raise SystemExit(f"report: {p}: no such file or folder")
@@ -138,11 +143,15 @@ def find_metrics(paths: list[str]) -> list[Path]:
 
 def run_row(path: Path) -> dict:
     m = json.loads(path.read_text())
+    source = str(path.parent)
+    if isinstance(m.get("metrics"), dict) and "suite" in m:  # a regression baseline
+        source = f"baseline {m['suite']}/{m.get('case', path.stem)} ({m['recorded']['commit']})"
+        m = m["metrics"]
     sim = float(m.get("simulated_s") or 0.0)
     cloth = float(m.get("cloth_sim_s") or 0.0)
     ex = paper_example(m)
     row = {
-        "source": str(path.parent),
+        "source": source,
         "scenario": m.get("scenario"),
         "status": m.get("status"),
         "paper_example": ex,
