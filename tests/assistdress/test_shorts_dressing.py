@@ -1,5 +1,5 @@
 """The standing shorts (sim tier, slow): the shipped `shorts-standing` scenario (600
-triangles, about 90 s here), played to its end, must put both legs through their leg
+triangles, 1-2 min here), played to its end, must put both legs through their leg
 tubes and the waistband at the waist. The `full` regression suite compares the same run
 with `baselines/full/shorts-standing.json`.
 
