@@ -45,8 +45,8 @@ def test_both_legs_end_in_their_tubes_with_the_waistband_at_the_waist(shorts_run
     assert m["waistband"]["around_trunk"] and m["waistband"]["at_waist"], m["waistband"]
 
 
-def test_each_leg_goes_in_only_after_its_foot_finds_the_waistband(shorts_run):
-    # Held in front of the person, the shorts surround neither leg; the foot's Align and
+def test_no_leg_is_in_before_its_foot_is_raised_over_the_waistband(shorts_run):
+    # Held in front of the person, the shorts surround neither leg until the knee-up and
     # the step down through the shorts put each leg in, so the result is the queue's.
     m = shorts_run.metrics
     hist, times = m["history"], m["history"]["times"]
