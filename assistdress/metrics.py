@@ -303,12 +303,10 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
         if region not in garment.regions or end not in garment.features:
             continue
         tube = tube_faces(garment.faces, garment.regions[region])
-        hist = [
-            dressed_fraction(_joint_points(human, q, chain), f, tube)
-            for q, f in zip(frame_q, frames, strict=True)
-        ]
+        limb_pts = [_joint_points(human, q, chain) for q in frame_q]  # per frame, once
+        hist = [dressed_fraction(lp, f, tube) for lp, f in zip(limb_pts, frames, strict=True)]
         final = frames[-1]
-        pts = _joint_points(human, frame_q[-1], chain)
+        pts = limb_pts[-1]
         distal, proximal = pts[0], pts[-1]
         opening_pts = final[garment.features[opening].vertices]
         end_pts = final[garment.features[end].vertices]
@@ -324,8 +322,8 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
             # A leg is judged by this share, so its history is the one to plot (the whole
             # leg's share of shorts worn as cut is about a quarter).
             cut_hist = [
-                dressed_fraction(_joint_points(human, q, chain), f, tube, span=span)
-                for q, f in zip(frame_q, frames, strict=True)
+                dressed_fraction(lp, f, tube, span=span)
+                for lp, f in zip(limb_pts, frames, strict=True)
             ]
             covered = cut_hist[-1]
         ok = limb_dressed(frac, end_beyond, end_from_proximal, as_cut, covered)

@@ -145,7 +145,8 @@ def run_row(path: Path) -> dict:
     m = json.loads(path.read_text())
     source = str(path.parent)
     if isinstance(m.get("metrics"), dict) and "suite" in m:  # a regression baseline
-        source = f"baseline {m['suite']}/{m.get('case', path.stem)} ({m['recorded']['commit']})"
+        commit = m.get("recorded", {}).get("commit", "commit not recorded")
+        source = f"baseline {m['suite']}/{m.get('case', path.stem)} ({commit})"
         m = m["metrics"]
     sim = float(m.get("simulated_s") or 0.0)
     cloth = float(m.get("cloth_sim_s") or 0.0)
