@@ -16,6 +16,7 @@ from humans import BodyShape, Human, ReferenceMotion, keyframes_from_tables
 from planners.context import Actor, DressingContext, Effector
 from robots import get_robot, robot_names
 from robots.kinematics import rot_axis, transform
+from robots.models import RobotModel
 from sim.garment import Garment, load_garment
 from sim.garments import GarmentSizing, make_garment
 from sim.materials import GripYield, Material, get_material
@@ -60,6 +61,14 @@ def _motion(sc: Scenario, where: str, tree, base, spec, model=None) -> Reference
             raise _err(sc, f"[{where}].bvh", str(exc)) from None
     if not spec.keyframes:
         return None
+    for i, k in enumerate(spec.keyframes):
+        if k.points_m and not isinstance(model, RobotModel):
+            raise _err(
+                sc,
+                f"[{where}].keyframes[{i}].points_m",
+                "grip points are solved for a robot assistant's motion; give a person's or "
+                "helper's keyframes as joints_deg",
+            )
     tables = [
         {"time_s": k.time_s, "joints_deg": dict(k.joints_deg), "joints_m": dict(k.joints_m)}
         for k in spec.keyframes
@@ -164,6 +173,12 @@ def build_models(sc: Scenario) -> Models:
             assistant_motion = _motion(
                 sc, "assistant.motion", assistant.tree, assistant_q0, sc.assistant_motion, assistant
             )
+    if isinstance(assistant, RobotModel) and any(k.points_m for k in sc.assistant_motion.keyframes):
+        spec = _solve_points(sc, assistant, assistant_base, assistant_q0, human, q0, human_motion)
+        assistant_motion = _motion(
+            sc, "assistant.motion", assistant.tree, assistant_q0, spec, assistant
+        )
+        _check_robot_speed(sc, assistant, assistant_base, assistant_motion)
     try:
         material = get_material(sc.garment.material or garment.material)
     except KeyError as exc:
@@ -245,6 +260,91 @@ def motion_overlaps(sc: Scenario, where: str, model: Human, motion) -> list[str]
     if len(out) > 3:  # a motion capture clip: the first few, then how many more
         out = out[:3] + [f"{sc.path.name}: [{where}] {len(out) - 3} more keyframes overlap"]
     return out
+
+
+def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, human_motion):
+    """The assistant's motion with each keyframe's grip points (``points_m``) solved to
+    joint angles: collision-free robot IK from the previous keyframe's solution (the first
+    from the start pose), clear of the person's reference pose at the same time by the
+    robot's planning clearance (the scenario tracks the two together)."""
+    import dataclasses
+
+    from planners.context import ROBOT_CLEARANCE_M
+    from planners.ik import CollisionFreeIK, PositionTarget, SphereObstacles, nearest_turn
+
+    effs = effectors_for(robot)
+    ik = CollisionFreeIK(robot.tree, robot.tree.collision_pairs(robot.home), base=base)
+    q = q_start.copy()
+    frames = []
+    for i, k in enumerate(sc.assistant_motion.keyframes):
+        if not k.points_m:
+            frames.append(k)
+            continue
+        key = f"[assistant.motion].keyframes[{i}].points_m"
+        targets = []
+        for name, point in k.points_m:
+            if name not in effs:
+                raise _err(sc, f"{key}.{name}", f"expected one of: {', '.join(effs)}")
+            targets.append(PositionTarget(effs[name].link, effs[name].center, np.array(point)))
+        pose = human_motion.at(k.time_s) if human_motion is not None else human_q0
+        person = SphereObstacles(
+            human.tree.sphere_centers(human.tree.fk(pose)),
+            human.tree.sphere_radius + ROBOT_CLEARANCE_M,
+        )
+        res = ik.solve(q, list(robot.tree.joint_names), targets, obstacles=person)
+        T = robot.tree.fk(res.q, base)
+        worst, where = 0.0, ""
+        for name, point in k.points_m:
+            e = effs[name]
+            got = T[e.link, :3, :3] @ e.center + T[e.link, :3, 3]
+            off = float(np.linalg.norm(got - np.array(point)))
+            if off > worst:
+                worst, where = off, name
+        if res.max_penetration > 1e-3 or worst > POINT_TOLERANCE_M:
+            raise _err(
+                sc,
+                key,
+                f"the {sc.assistant.robot} cannot put its grip points there clear of the person "
+                f"at {k.time_s:g} s ({where} {100 * worst:.1f} cm off, "
+                f"{1000 * max(res.max_penetration, 0.0):.0f} mm into the person or itself)",
+            )
+        q = nearest_turn(robot.tree, res.q, q)
+        deg = dict(k.joints_deg)
+        deg.update(
+            {n: float(np.degrees(v)) for n, v in zip(robot.tree.joint_names, q, strict=True)}
+        )
+        frames.append(dataclasses.replace(k, joints_deg=tuple(deg.items()), points_m=()))
+    return dataclasses.replace(sc.assistant_motion, keyframes=tuple(frames))
+
+
+# A keyframe's grip points are met to this (m), or the scenario is refused.
+POINT_TOLERANCE_M = 0.01
+
+
+def _check_robot_speed(sc: Scenario, robot, base, motion) -> None:
+    """Refuse a robot reference motion whose grip points move faster than planned robot
+    motions may (``planners.traversal.ROBOT_TOOL_SPEED_MPS``): Track plays it as given."""
+    from planners.traversal import ROBOT_TOOL_SPEED_MPS
+
+    effs = list(effectors_for(robot).values())
+    t = np.arange(motion.times[0], motion.times[-1] + 1e-9, 0.01)
+    pts = []
+    for tt in t:
+        T = robot.tree.fk(motion.at(float(tt)), base)
+        pts.append([T[e.link, :3, :3] @ e.center + T[e.link, :3, 3] for e in effs])
+    pts = np.array(pts)
+    if len(t) < 2:
+        return
+    speed = np.linalg.norm(np.diff(pts, axis=0), axis=2).max(axis=1) / np.diff(t)
+    k = int(np.argmax(speed))
+    if speed[k] > ROBOT_TOOL_SPEED_MPS:
+        raise _err(
+            sc,
+            "[assistant.motion]",
+            f"the {sc.assistant.robot}'s grip points reach {speed[k]:.2f} m/s at {t[k]:.2f} s "
+            f"(a robot moves at most {ROBOT_TOOL_SPEED_MPS:g} m/s near a person): space "
+            "those keyframes further apart",
+        )
 
 
 def _reach_start(

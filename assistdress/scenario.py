@@ -198,6 +198,9 @@ class KeyframeSpec:
     time_s: float
     joints_deg: tuple[tuple[str, float], ...] = ()
     joints_m: tuple[tuple[str, float], ...] = ()
+    # A robot's grip points (effector -> world point, m): solved to joint angles with the
+    # robot's collision-free IK when the scenario is built (a scripted Cartesian path).
+    points_m: tuple[tuple[str, tuple[float, float, float]], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -291,12 +294,15 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
         for name, v in {**deg, **m}.items():
             if not isinstance(v, int | float) or isinstance(v, bool):
                 raise k.err(f"joints.{name}", "a number", v)
+        pts = k.table("points_m")
+        points = tuple((str(name), pts.vector(name, 3, None)) for name in list(pts.data))
         k.done()
         out.append(
             KeyframeSpec(
                 time_s,
                 tuple((n, float(v)) for n, v in deg.items()),
                 tuple((n, float(v)) for n, v in m.items()),
+                points,
             )
         )
     t.done()

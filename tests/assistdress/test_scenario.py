@@ -573,3 +573,66 @@ def test_an_outward_align_needs_the_region_it_goes_out_of():
     )
     assert_names(error_of(text, build), "actions[1] (align).outward", "needs 'side'")
     build(text.replace("outward = true", 'outward = true\nside = "torso"'))
+
+
+HANGER_ROBOT = """
+[assistant]
+kind = "robot"
+robot = "ur5e"
+tool = "hanger"
+position = [-0.6, 0.0, 1.8]
+start_reach = { left_clamp = "left_armhole_top", right_clamp = "right_armhole_top" }
+[assistant.motion]
+keyframes = [
+  { time_s = 0.0 },
+  { time_s = 3.0, points_m = { left_clamp = [-0.11, 0.25, 1.50], right_clamp = [-0.11, -0.25, 1.50] } },
+]
+[motion]"""
+
+
+def test_a_robot_keyframe_names_grip_points_and_is_solved_clear_of_the_person():
+    from assistdress.build import effectors_for
+    from planners.context import ROBOT_CLEARANCE_M
+
+    text = replace("[motion]", HANGER_ROBOT).replace(
+        'kind = "robe"', 'kind = "robe"\noffset = [-0.15, 0.0, 0.0]'
+    )
+    m = build(text)
+    robot, base = m.assistant, m.assistant_base
+    effs = effectors_for(robot)
+
+    def clamps(t):
+        T = robot.tree.fk(m.assistant_motion.at(t), base)
+        return {
+            e: T[effs[e].link, :3, :3] @ effs[e].center + T[effs[e].link, :3, 3]
+            for e in ("left_clamp", "right_clamp")
+        }
+
+    start, lifted = clamps(0.0), clamps(3.0)
+    np.testing.assert_allclose(lifted["left_clamp"], [-0.11, 0.25, 1.50], atol=0.01)
+    np.testing.assert_allclose(lifted["right_clamp"], [-0.11, -0.25, 1.50], atol=0.01)
+    assert np.linalg.norm(start["left_clamp"] - lifted["left_clamp"]) > 0.1  # it moves
+    # Clear of the person there (the robot's spheres against the person's at 3 s).
+    person = m.human.tree.sphere_centers(m.human.tree.fk(m.human_motion.at(3.0)))
+    arm = robot.tree.sphere_centers(robot.tree.fk(m.assistant_motion.at(3.0), base))
+    gap = np.linalg.norm(arm[:, None] - person[None], axis=2) - (
+        robot.tree.sphere_radius[:, None] + m.human.tree.sphere_radius[None]
+    )
+    assert gap.min() > ROBOT_CLEARANCE_M - 1e-3
+    # The clamps' points are where the keyframe's joint angles come from: no spin round.
+    assert np.abs(np.diff(np.degrees(m.assistant_motion.poses), axis=0)).max() < 90
+
+    key = "[assistant.motion].keyframes[1].points_m"
+    msg = error_of(text.replace("left_clamp = [-0.11", "left_clip = [-0.11"), build)
+    assert_names(msg, f"{key}.left_clip", "left_clamp", "right_clamp")
+    far = text.replace("[-0.11, 0.25, 1.50]", "[2.5, 0.25, 1.50]")
+    assert_names(error_of(far, build), key, "cannot put its grip points there", "left_clamp")
+    fast = text.replace("time_s = 3.0", "time_s = 0.5")
+    assert_names(error_of(fast, build), "[assistant.motion]", "m/s", "further apart")
+    msg = error_of(text.replace("[-0.11, 0.25, 1.50]", "[-0.11, 0.25]"))
+    assert_names(msg, "points_m.left_clamp", "a list of 3 numbers")
+    person = replace(
+        "{ time_s = 1.0, joints_deg = { l_elbow = 30 } }",
+        "{ time_s = 1.0, points_m = { l_hand = [0, 0, 1] } }",
+    )
+    assert_names(error_of(person, build), "[motion].keyframes[1].points_m", "robot assistant")
