@@ -79,7 +79,10 @@ def _motion(sc: Scenario, where: str, tree, base, spec, model=None) -> Reference
         raise ScenarioError(exc.args[0]) from None
     except ValueError as exc:
         raise ScenarioError(str(exc)) from None
-    return ReferenceMotion(tree, base, frames)
+    # A robot's keyframes are rest-to-rest moves, as its planned motions are: with one
+    # spline through all of them, a UR5e's lift of a robe changed with where it retreated
+    # to afterward (measured, docs/robot-assistants.md).
+    return ReferenceMotion(tree, base, frames, rest_to_rest=isinstance(model, RobotModel))
 
 
 def human_start_pose(human: Human, spec) -> np.ndarray:

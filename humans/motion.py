@@ -3,7 +3,9 @@
 A :class:`ReferenceMotion` maps time to a full joint vector. Keyframes name only the joints
 they move; the others keep the ``base`` pose. Interpolation is a cubic spline with zero
 velocity at the first and last keyframe (C2-smooth between them), clamped to the joint
-limits.
+limits; or, with ``rest_to_rest``, a minimum-jerk move from each keyframe to the next that
+stops at every keyframe (a robot's: its motion between two keyframes then depends on
+those two alone).
 """
 
 from __future__ import annotations
@@ -39,7 +41,13 @@ class ReferenceMotion:
         1.0
     """
 
-    def __init__(self, tree, base: np.ndarray, keyframes: Sequence[Keyframe]) -> None:
+    def __init__(
+        self,
+        tree,
+        base: np.ndarray,
+        keyframes: Sequence[Keyframe],
+        rest_to_rest: bool = False,
+    ) -> None:
         if not keyframes:
             raise ValueError("a reference motion needs at least one keyframe")
         times = np.array([k.time_s for k in keyframes], dtype=float)
@@ -57,7 +65,8 @@ class ReferenceMotion:
                 current[tree.index(name)] = value
             rows.append(current)
         self.poses = np.array(rows)
-        if len(times) == 1:
+        self.rest_to_rest = rest_to_rest
+        if len(times) == 1 or rest_to_rest:
             self._spline = None
         else:
             self._spline = CubicSpline(times, self.poses, axis=0, bc_type="clamped")
@@ -68,15 +77,29 @@ class ReferenceMotion:
 
     def at(self, t: float) -> np.ndarray:
         """The reference pose at time ``t`` (held constant outside the keyframes)."""
+        t = float(np.clip(t, self.times[0], self.times[-1]))
+        if self.rest_to_rest and len(self.times) > 1:
+            k, s, _ = self._segment(t)
+            a, b = self.poses[k], self.poses[k + 1]
+            return self.tree.clamp(a + (b - a) * (10 * s**3 - 15 * s**4 + 6 * s**5))
         if self._spline is None:
             return self.tree.clamp(self.poses[0])
-        t = float(np.clip(t, self.times[0], self.times[-1]))
         return self.tree.clamp(self._spline(t))
 
     def velocity(self, t: float) -> np.ndarray:
-        if self._spline is None or t <= self.times[0] or t >= self.times[-1]:
+        if len(self.times) == 1 or t <= self.times[0] or t >= self.times[-1]:
             return np.zeros(self.tree.n)
+        if self.rest_to_rest:
+            k, s, span = self._segment(float(t))
+            a, b = self.poses[k], self.poses[k + 1]
+            return (b - a) * (30 * s**2 - 60 * s**3 + 30 * s**4) / span
         return self._spline(t, 1)
+
+    def _segment(self, t: float) -> tuple[int, float, float]:
+        """(index of the keyframe before ``t``, progress 0..1 to the next, span in s)."""
+        k = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2))
+        span = float(self.times[k + 1] - self.times[k])
+        return k, (t - self.times[k]) / span, span
 
 
 def keyframes_from_tables(

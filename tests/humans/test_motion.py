@@ -182,3 +182,34 @@ def test_table_degrees_metres_mix_up(human, key, joint, belongs):
 def test_table_malformed(human, table, match):
     with pytest.raises(ValueError, match=match):
         keyframes_from_tables([table], human.tree)
+
+
+def test_rest_to_rest_stops_at_every_keyframe_and_each_move_is_its_own(human):
+    """A robot's keyframes: a minimum-jerk move between each pair, at rest at every
+    keyframe, so changing a later keyframe leaves the earlier moves as they were."""
+    base = human.standing()
+    frames = [
+        Keyframe(0.0, {}),
+        Keyframe(1.0, {"l_elbow": 1.2}),
+        Keyframe(3.0, {"l_elbow": 0.4}),
+    ]
+    m = ReferenceMotion(human.tree, base, frames, rest_to_rest=True)
+    e = human.tree.index("l_elbow")
+    for t, want in ((0.0, base[e]), (1.0, 1.2), (3.0, 0.4)):
+        assert m.at(t)[e] == pytest.approx(want, abs=1e-12)
+    for t in (1e-6, 1.0 - 1e-6, 1.0 + 1e-6, 3.0 - 1e-6):
+        assert abs(m.velocity(t)[e]) < 1e-3, t  # stopped at each keyframe
+    h = 1e-5
+    for t in (0.3, 1.5, 2.9):  # the velocity is the pose's derivative
+        fd = (m.at(t + h)[e] - m.at(t - h)[e]) / (2 * h)
+        assert m.velocity(t)[e] == pytest.approx(fd, abs=1e-5)
+    assert m.at(0.5)[e] == pytest.approx((base[e] + 1.2) / 2)  # half way at half time
+    assert base[e] <= m.at(0.8)[e] <= 1.2  # no overshoot
+    later = ReferenceMotion(
+        human.tree, base, [*frames[:2], Keyframe(3.0, {"l_elbow": 2.0})], rest_to_rest=True
+    )
+    for t in np.linspace(0.0, 1.0, 11):
+        np.testing.assert_array_equal(later.at(t), m.at(t))
+    spline = ReferenceMotion(human.tree, base, frames)
+    spline_later = ReferenceMotion(human.tree, base, [*frames[:2], Keyframe(3.0, {"l_elbow": 2.0})])
+    assert not np.allclose(spline.at(0.5), spline_later.at(0.5))  # where a spline couples
