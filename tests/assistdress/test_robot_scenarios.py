@@ -20,7 +20,7 @@ pytestmark = pytest.mark.sim
 
 CASES = {
     # scenario: (triangles, simulated seconds: past the robot's first motion)
-    "robe-robot-ur5e": (300, 6.0),
+    "robe-robot-ur5e": (300, 9.0),  # into the lift (it holds still while the arms go in)
     "robe-robot-dynamixel": (300, 3.0),
 }
 
@@ -46,9 +46,11 @@ def test_the_robot_takes_hold_of_the_robe(robot_run):
 
 
 def test_the_robot_keeps_its_tool_slow_and_away_from_the_head(robot_run):
-    _, _, res = robot_run
+    _, sc, res = robot_run
     a = res.metrics["assistant"]
-    assert a["effector"] == "tool"
+    # Every grip point the speed and head measures cover: a hanger's clamps as well.
+    want = "tool, left_clamp, right_clamp" if sc.assistant.tool == "hanger" else "tool"
+    assert a["effector"] == want
     assert a["peak_tool_speed_mps"] < 0.25
     assert a["closest_to_head_m"] > 0.15
     assert a["head_clearance_m"] > 0.0  # no part of the robot ever inside the head or neck
@@ -56,7 +58,7 @@ def test_the_robot_keeps_its_tool_slow_and_away_from_the_head(robot_run):
 
 def test_the_robot_trajectory_passes_the_hardware_safety_check(robot_run):
     _, sc, res = robot_run
-    robot = get_robot(sc.assistant.robot)
+    robot = get_robot(sc.assistant.robot, sc.assistant.tool)  # a hanger's clamps are checked too
     traj = Trajectory.load(res.folder / "assistant_trajectory.json", model=robot)
     assert traj.robot == robot.name and len(traj.times) > 10
     assert np.ptp(traj.positions, axis=0).max() > 0.0 or sc.assistant.robot != "ur5e"
