@@ -11,6 +11,15 @@ this package is imported before numpy, as the ``assistdress`` command and the te
 do; imported after numpy it warns and pins nothing (a script that imports ``planners``
 or numpy first runs on the CPU's own kernels, and its runs are not comparable with the
 command's); :func:`blas_kernels` says what is in force.
+
+For the same reason it keeps numpy's own vectorised loops (exp, sin, ... on arrays) to
+their AVX2 versions (``NPY_DISABLE_CPU_FEATURES``, unless already set): numpy picks
+AVX-512 loops where the CPU has them, and those round differently too. Why this pin
+exists: the 300-triangle robe's full queue (a chaotic case of the fast suite), recorded on
+an earlier machine here (the AVX-512 Xeon of session 7's notes), ended with the right arm
+54% in there and 0% on an AVX2-only EPYC, with the OpenBLAS pin on both, at the same
+commit. That numpy's loops were the difference is likely but unchecked (no AVX-512
+machine was at hand to run it on).
 """
 
 from __future__ import annotations
@@ -43,6 +52,21 @@ def _pin_blas_kernels() -> None:
             )
             return
         os.environ["OPENBLAS_CORETYPE"] = "Haswell"
+        os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", _numpy_avx512_features())
+
+
+def _numpy_avx512_features() -> str:
+    """numpy's names for its AVX-512 loop groups (as of numpy 2.3; earlier versions named
+    them one by one), found without importing numpy."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        major, minor = (int(x) for x in version("numpy").split(".")[:2])
+    except (PackageNotFoundError, ValueError):
+        return ""
+    if (major, minor) >= (2, 3):
+        return "X86_V4 AVX512_ICL AVX512_SPR"
+    return "AVX512F AVX512CD AVX512_KNL AVX512_KNM AVX512_SKX AVX512_CLX AVX512_CNL AVX512_ICL AVX512_SPR"
 
 
 _pin_blas_kernels()

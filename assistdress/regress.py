@@ -22,6 +22,7 @@ import dataclasses
 import fnmatch
 import json
 import math
+import os
 import platform
 import subprocess
 import sys
@@ -416,6 +417,7 @@ def _recorded() -> dict:
         "pybullet": _version("pybullet"),
         "numpy": _version("numpy"),
         "blas_kernels": blas_kernels(),
+        "numpy_simd_off": os.environ.get("NPY_DISABLE_CPU_FEATURES", ""),
     }
 
 

@@ -244,6 +244,18 @@ def test_importing_the_package_first_pins_the_blas_kernels_and_keeps_a_choice_ma
     flags = open("/proc/cpuinfo").read().split() if os.path.exists("/proc/cpuinfo") else []
     expected = "Haswell" if {"avx2", "fma"} <= set(flags) else "auto"
     assert got.stdout.strip() == expected, got.stderr
+    # numpy's own loops are kept to AVX2 alongside (unless the user chose otherwise).
+    simd = "import assistdress, os; print(os.environ.get('NPY_DISABLE_CPU_FEATURES', '-'))"
+    env.pop("NPY_DISABLE_CPU_FEATURES", None)
+    got = subprocess.run([sys.executable, "-c", simd], env=env, capture_output=True, text=True)
+    assert ("AVX512_ICL" in got.stdout) == (expected == "Haswell"), got.stdout + got.stderr
+    got = subprocess.run(
+        [sys.executable, "-c", simd],
+        env={**env, "NPY_DISABLE_CPU_FEATURES": "X86_V4"},
+        capture_output=True,
+        text=True,
+    )
+    assert got.stdout.strip() == "X86_V4", got.stderr
     env["OPENBLAS_CORETYPE"] = "Zen"
     got = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert got.stdout.strip() == "Zen", got.stderr
