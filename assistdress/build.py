@@ -295,14 +295,10 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
             human.tree.sphere_radius + ROBOT_CLEARANCE_M,
         )
         res = ik.solve(q, list(robot.tree.joint_names), targets, obstacles=person)
-        T = robot.tree.fk(res.q, base)
-        worst, where = 0.0, ""
-        for name, point in k.points_m:
-            e = effs[name]
-            got = T[e.link, :3, :3] @ e.center + T[e.link, :3, 3]
-            off = float(np.linalg.norm(got - np.array(point)))
-            if off > worst:
-                worst, where = off, name
+        got = dict(zip(effs, robot.grip_point_positions(res.q, base), strict=True))
+        worst, where = max(
+            (float(np.linalg.norm(got[name] - np.array(point))), name) for name, point in k.points_m
+        )
         if res.max_penetration > 1e-3 or worst > POINT_TOLERANCE_M:
             raise _err(
                 sc,
@@ -329,15 +325,10 @@ def _check_robot_speed(sc: Scenario, robot, base, motion) -> None:
     motions may (``planners.traversal.ROBOT_TOOL_SPEED_MPS``): Track plays it as given."""
     from planners.traversal import ROBOT_TOOL_SPEED_MPS
 
-    effs = list(effectors_for(robot).values())
     t = np.arange(motion.times[0], motion.times[-1] + 1e-9, 0.01)
-    pts = []
-    for tt in t:
-        T = robot.tree.fk(motion.at(float(tt)), base)
-        pts.append([T[e.link, :3, :3] @ e.center + T[e.link, :3, 3] for e in effs])
-    pts = np.array(pts)
     if len(t) < 2:
         return
+    pts = np.array([robot.grip_point_positions(motion.at(float(tt)), base) for tt in t])
     speed = np.linalg.norm(np.diff(pts, axis=0), axis=2).max(axis=1) / np.diff(t)
     k = int(np.argmax(speed))
     if speed[k] > ROBOT_TOOL_SPEED_MPS:
