@@ -26,6 +26,7 @@ class Material:
         bending_stiffness: ``springBendingStiffness``.
         friction: cloth-body friction coefficient.
         collision_margin: contact margin (m).
+        rgba: display colour in videos and render sheets (nothing simulated reads it).
     """
 
     name: str
@@ -35,6 +36,7 @@ class Material:
     bending_stiffness: float
     friction: float
     collision_margin: float = 0.006
+    rgba: tuple[float, float, float, float] = (0.25, 0.4, 0.75, 1.0)
 
     def bending_for(self, triangles: int, reference_triangles: int) -> Material:
         """This material with its bending springs scaled by ``triangles /
@@ -89,11 +91,11 @@ class GripYield:
 
 
 MATERIALS = {
-    "cotton": Material("cotton", 0.15, 60.0, 0.1, 0.5, 0.2),
-    "denim": Material("denim", 0.35, 120.0, 0.1, 0.2, 0.6),
+    "cotton": Material("cotton", 0.15, 60.0, 0.1, 0.5, 0.2, rgba=(0.8, 0.3, 0.25, 1.0)),
+    "denim": Material("denim", 0.35, 120.0, 0.1, 0.2, 0.6, rgba=(0.25, 0.4, 0.75, 1.0)),
     # terry: friction 0.3 (was 0.6): with 0.6 the 2k robe's sleeve caught on the forearm
     # and came off the arm at the end of the helper's Drag (docs/soft-grip-experiment.md)
-    "terry": Material("terry", 0.30, 100.0, 0.1, 0.1, 0.3),
+    "terry": Material("terry", 0.30, 100.0, 0.1, 0.1, 0.3, rgba=(0.3, 0.6, 0.55, 1.0)),
 }
 
 

@@ -435,6 +435,14 @@ class World:
         )
         if uid < 0:
             raise RuntimeError(f"PyBullet refused garment {garment.name!r}")
+        # Untinted, TinyRenderer draws the cloth white and it washes out in the light.
+        pb.changeVisualShape(
+            uid,
+            -1,
+            rgbaColor=material.rgba,
+            flags=pb.VISUAL_SHAPE_DOUBLE_SIDED,
+            physicsClientId=self.client,
+        )
         # A resting cloth falls asleep and then ignores moving bodies: never let it.
         pb.changeDynamics(
             uid,

@@ -133,6 +133,29 @@ def test_gripped_cloth_follows_the_hand_and_falls_after_release(human, robe, mat
         assert drop.mean() > 0.2
 
 
+def test_the_garment_is_drawn_in_its_materials_colour(robe, material):
+    from sim.render import Camera, render_frame
+    from sim.world import World
+
+    seen = []
+    for rgba in ((0.8, 0.1, 0.1, 1.0), (0.1, 0.1, 0.8, 1.0)):
+        with World(time_step=stable_dt(robe, material)) as w:
+            w.add_cloth(robe, dataclasses.replace(material, rgba=rgba))
+            cam = Camera(
+                target=tuple(robe.vertices.mean(0)),
+                distance=1.2,
+                yaw_deg=-90.0,
+                pitch_deg=0.0,
+                width=64,
+                height=64,
+            )
+            img = render_frame(w, cam).astype(float)
+        centre = img[24:40, 24:40].reshape(-1, 3).mean(0)
+        seen.append(centre)
+    red, blue = seen
+    assert red[0] > red[2] + 60 and blue[2] > blue[0] + 60  # not washed out to white
+
+
 def test_world_grip_holds_cloth_in_place(robe, material):
     from sim.world import World
 
