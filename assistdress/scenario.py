@@ -64,6 +64,7 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "toward": (str, False, None),
         "reach_m": ((int, float), False, 0.2),
         "duration_s": ((int, float), False, 1.5),
+        "spine": (bool, False, True),
     },
 }
 ACTION_TYPES = tuple(ACTION_KEYS)

@@ -7,7 +7,9 @@ segments along the stretch direction, plus a soft target that moves the effector
 effector; with ``toward = FEATURE`` it is from the effector to that feature instead (the
 tube's far opening, e.g. a cuff), for tubes that hang away from the anchor-effector line,
 as a robe held from behind does. The spine joints are free, so the
-anchor is what keeps the torso from leaning with the arm. RRT joins the current pose to
+anchor is what keeps the torso from leaning with the arm; with ``spine = false`` only the
+limb's joints move (the trunk stays as it is: a second arm's stretch that turned the trunk
+back would pull the first arm, already in its sleeve, along). RRT joins the current pose to
 that keyframe.
 """
 
@@ -48,7 +50,9 @@ class Stretch(FollowPath):
             d = p - anchor_pos
         d /= max(np.linalg.norm(d), 1e-9)
         segments = [human.segment_axis(b) for b in LIMB_SEGMENTS[eff.name]]
-        active = limb_joints(a.tree, eff.name) + spine_joints(a.tree)
+        active = limb_joints(a.tree, eff.name)
+        if self.param("spine", True):
+            active += spine_joints(a.tree)
         # Intermediate keyframes keep the hand close to a straight line along d, so that it
         # slides into the tube instead of sweeping an arc into its wall.
         reach = float(self.param("reach_m"))

@@ -619,3 +619,26 @@ def test_a_drag_can_end_where_the_limb_will_be_once_the_person_straightens(human
     assert np.linalg.norm(later[-1] - now[-1]) > 0.05  # which is elsewhere
     end = helper.effector_position("l_hand", path.poses[-1])
     assert np.linalg.norm(end - later[-1]) < 0.03
+
+
+def test_a_stretch_with_the_spine_held_moves_the_limb_alone(human):
+    from planners.stretch import Stretch
+
+    reach_back = {"l_shoulder_flexion": -1.0, "l_shoulder_rotation": 1.2, "l_elbow": 1.6}
+    q = human.pose(reach_back, human.standing())
+    spine = human.tree.indices(spine_joints(human.tree))
+    moved = {}
+    for held in (False, True):
+        actor = _actor(human, q)
+        stretch = Stretch(
+            _spec("stretch", actor="human", effector="l_hand", anchor="r_clavicle", reach_m=0.25,
+                  duration_s=1.0, spine=not held)
+        )  # fmt: skip
+        _, path = stretch.plan(_ctx(actor))
+        np.testing.assert_array_equal(actor.q, q)  # planning never moves the actor
+        d = np.array(stretch.record.details["stretch_direction"])
+        hand = [actor.effector_position("l_hand", p) for p in (path.poses[0], path.poses[-1])]
+        assert (hand[1] - hand[0]) @ d > 0.1  # the arm still straightens along d
+        moved[held] = np.abs(path.poses[:, spine] - q[spine]).max()
+    assert moved[True] == 0.0  # the trunk stays exactly where it was
+    assert moved[False] > np.radians(2)  # free, the spine helps the reach
