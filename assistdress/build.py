@@ -417,7 +417,9 @@ def _garment(sc: Scenario, human: Human) -> tuple[Garment, dict]:
         except (ValueError, OSError) as exc:
             raise _err(sc, "[garment].file", str(exc)) from None
     else:
-        garment = make_garment(g.kind, GarmentSizing.for_human(human), g.triangles)
+        garment = make_garment(
+            g.kind, GarmentSizing.for_human(human), g.triangles, symmetric=g.symmetric
+        )
     yaw = np.radians(sc.human.yaw_deg + g.yaw_deg)
     R = (
         rot_axis(Z, yaw)

@@ -178,6 +178,7 @@ class GarmentSpec:
     pitch_deg: float = 0.0
     roll_deg: float = 0.0
     pinned: tuple[str, ...] = ()  # features held fixed in the world from the start
+    symmetric: bool = False  # generated robe/jacket/vest: mirror-symmetric triangulation
 
 
 @dataclass(frozen=True)
@@ -391,6 +392,13 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     tri = g.get("triangles", int, 2000, expected="an integer within 50..200000")
     if not 50 <= tri <= 200_000:
         raise g.err("triangles", "an integer within 50..200000", tri)
+    symmetric = g.get("symmetric", bool, False)
+    if symmetric and kind not in ("robe", "jacket", "vest"):
+        raise g.err(
+            "symmetric",
+            "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",
+            symmetric,
+        )
     garment = GarmentSpec(
         kind=kind,
         file=(path.parent / gfile).resolve() if gfile else None,
@@ -401,6 +409,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         pitch_deg=g.number("pitch_deg", 0.0, -90, 90),
         roll_deg=g.number("roll_deg", 0.0, -180, 180),
         pinned=tuple(pinned),
+        symmetric=symmetric,
     )
     g.done()
 

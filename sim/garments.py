@@ -133,8 +133,9 @@ def _grid_index(n_theta: int):
     return lambda i, j: j * (n_theta + 1) + i
 
 
-def _torso(sz: GarmentSizing, st: TorsoStyle, h: float):
-    """Torso grid vertices, faces, and index ranges of the two armholes."""
+def _torso(sz: GarmentSizing, st: TorsoStyle, h: float, symmetric: bool = False):
+    """Torso grid vertices, faces, and index ranges of the two armholes (``symmetric``: see
+    :func:`torso_garment`)."""
     z0 = sz.hip_z + st.hem_z_offset
     z1 = sz.neck_z
     a_body = sz.chest_half_depth + st.ease
@@ -150,6 +151,8 @@ def _torso(sz: GarmentSizing, st: TorsoStyle, h: float):
     g = st.front_gap
     mean_perimeter = np.pi * (a_body + b_body) * (1 - g / np.pi)
     n_theta = max(8, int(round(mean_perimeter / h)))
+    if symmetric:  # an even column count: the alternating diagonals are then mirrored
+        n_theta = max(8, 2 * int(round(mean_perimeter / h / 2)))
     n_z = max(4, int(round((z1 - z0) / h)))
     theta = np.linspace(g, 2 * np.pi - g, n_theta + 1)
     z = np.linspace(z0, z1, n_z + 1)
@@ -194,7 +197,7 @@ def _torso(sz: GarmentSizing, st: TorsoStyle, h: float):
             if any(il <= i < ih and jl <= j < jh for il, ih, jl, jh in holes):
                 continue
             a, b, c, d = idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j + 1)
-            if (i + j) % 2:
+            if (i + j) % 2:  # with n_theta even, column n_theta-1-i is column i's mirror
                 faces += [(a, b, c), (a, c, d)]
             else:
                 faces += [(a, b, d), (b, c, d)]
@@ -211,8 +214,12 @@ def _hole_loop(hole, idx) -> np.ndarray:
     return np.array(loop)
 
 
-def _sleeve(verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: float):
-    """Rings of a sleeve leaving the armhole ``loop``; returns new vertices and faces."""
+def _sleeve(
+    verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: float, mirror: bool = False
+):
+    """Rings of a sleeve leaving the armhole ``loop``; returns new vertices and faces
+    (``mirror``: quads split along the other diagonal, for the mirror image of a sleeve
+    whose loop runs the other way round)."""
     ring0 = verts[loop]
     c0 = ring0.mean(axis=0)
     cd, sd = np.cos(st.sleeve_droop), np.sin(st.sleeve_droop)
@@ -237,18 +244,25 @@ def _sleeve(verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: floa
     new = np.concatenate(new)
     base = len(verts)
     ring_ids = [loop] + [base + k * n + np.arange(n) for k in range(n_rings)]
-    faces = stitch_rings(ring_ids)
+    faces = stitch_rings(ring_ids, other_diagonal=mirror)
     return new, np.array(faces), ring_ids[-1], np.concatenate(ring_ids[1:])
 
 
-def stitch_rings(rings: list[np.ndarray]) -> list[tuple[int, int, int]]:
-    """Two triangles per quad between consecutive vertex rings of equal length (a tube)."""
+def stitch_rings(
+    rings: list[np.ndarray], other_diagonal: bool = False
+) -> list[tuple[int, int, int]]:
+    """Two triangles per quad between consecutive vertex rings of equal length (a tube),
+    split along A[i]-B[i+1] (``other_diagonal``: A[i+1]-B[i]; the diagonals wind round the
+    tube one way or the other)."""
     faces = []
     for A, B in zip(rings[:-1], rings[1:], strict=True):
         n = len(A)
         for i in range(n):
             i2 = (i + 1) % n
-            faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
+            if other_diagonal:
+                faces += [(A[i], A[i2], B[i]), (A[i2], B[i2], B[i])]
+            else:
+                faces += [(A[i], A[i2], B[i2]), (A[i], B[i2], B[i])]
     return faces
 
 
@@ -311,9 +325,20 @@ def _spacing(area: float, target_triangles: int) -> float:
 
 
 def torso_garment(
-    style: TorsoStyle, sizing: GarmentSizing | None = None, target_triangles: int = 2000
+    style: TorsoStyle,
+    sizing: GarmentSizing | None = None,
+    target_triangles: int = 2000,
+    symmetric: bool = False,
 ) -> Garment:
-    """A robe, jacket or vest: an open-front torso with optional sleeves."""
+    """A robe, jacket or vest: an open-front torso with optional sleeves.
+
+    ``symmetric``: triangulate the left half as the mirror image of the right (an even
+    number of columns round the torso, so that its alternating diagonals are mirrored, and
+    the left sleeve's diagonals winding round it the other way), so that the mass-spring
+    cloth has no handedness. Off by default: the shipped scenarios were tuned on the default mesh, whose
+    vertices are mirror-symmetric but whose diagonals are not (about 40% of the faces of a
+    1k robe have a mirror image), so its sleeves shear and twist alike, not as mirrors.
+    """
     sz = sizing or GarmentSizing()
     # Area estimate at unit spacing, then choose the spacing that meets the target.
     height = sz.neck_z - (sz.hip_z + style.hem_z_offset)
@@ -324,16 +349,19 @@ def torso_garment(
         r = 0.5 * (r_armhole + sz.forearm_radius + style.cuff_ease + 0.02)
         area += 2 * 2 * np.pi * r * style.sleeve_fraction * sz.arm_length
     h = _spacing(area, target_triangles)
-    g = _torso_garment(style, sz, h)
+    g = _torso_garment(style, sz, h, symmetric)
     if abs(g.n_triangles - target_triangles) > 0.1 * target_triangles:
         # The estimate missed (openings, rounding): one correction of the spacing.
-        g = _torso_garment(style, sz, h * float(np.sqrt(g.n_triangles / target_triangles)))
+        h *= float(np.sqrt(g.n_triangles / target_triangles))
+        g = _torso_garment(style, sz, h, symmetric)
     return g
 
 
-def _torso_garment(style: TorsoStyle, sz: GarmentSizing, h: float) -> Garment:
+def _torso_garment(
+    style: TorsoStyle, sz: GarmentSizing, h: float, symmetric: bool = False
+) -> Garment:
     """A torso garment at grid spacing ``h`` (m)."""
-    verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h)
+    verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h, symmetric)
     n_torso = len(verts)
     features: dict[str, Feature] = {}
     regions: dict[str, np.ndarray] = {}
@@ -346,7 +374,8 @@ def _torso_garment(style: TorsoStyle, sz: GarmentSizing, h: float) -> Garment:
         above = [idx(i, j) for j in (jh, min(jh + 1, n_z)) for i in range(il, ih + 1)]
         features[f"{label}_shoulder"] = Feature(f"{label}_shoulder", "patch", np.array(above))
         if style.sleeves:
-            new, sf, cuff, sleeve_ids = _sleeve(verts, loop, side, sz, style, h)
+            mirror = symmetric and side > 0  # the left sleeve as the right's mirror image
+            new, sf, cuff, sleeve_ids = _sleeve(verts, loop, side, sz, style, h, mirror)
             verts = np.concatenate([verts, new])
             all_faces.append(sf)
             features[f"{label}_cuff"] = Feature(f"{label}_cuff", "loop", cuff)
@@ -549,19 +578,24 @@ def make_garment(
     sizing: GarmentSizing | None = None,
     target_triangles: int = 2000,
     material: str | None = None,
+    symmetric: bool = False,
 ) -> Garment:
-    """Generate a garment by kind name.
+    """Generate a garment by kind name (``symmetric``: robe, jacket and vest only, see
+    :func:`torso_garment`).
 
     Raises:
         KeyError: for an unknown kind, listing the known ones.
+        ValueError: ``symmetric`` for a garment that is not a torso garment.
     """
     styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
+    if symmetric and kind not in styles:
+        raise ValueError(f"symmetric triangulation is for robe, jacket and vest, not {kind!r}")
     if kind == "shorts":
         g = shorts(sizing, target_triangles)
     elif kind == "sleeve":
         g = sleeve(target_triangles=target_triangles)
     elif kind in styles:
-        g = torso_garment(styles[kind], sizing, target_triangles)
+        g = torso_garment(styles[kind], sizing, target_triangles, symmetric)
     else:
         raise KeyError(
             f"unknown garment kind {kind!r}; expected one of: {', '.join(GARMENT_KINDS)}"

@@ -170,6 +170,11 @@ def test_unknown_keys(old, new, parts):
             ["[garment].triangles", "an integer within 50..200000"],
         ),
         ("duration_s = 1.0", "duration_s = 'long'", ["actions[0].duration_s", "a number"]),
+        (
+            'kind = "robe"',
+            'kind = "shorts"\nsymmetric = true',
+            ["[garment].symmetric", "'robe', 'jacket' or 'vest'", "True"],
+        ),
         ("[human]", "[human]\nposition = [1, 2, 3]", ["[human].position", "a list of 2 numbers"]),
         ("[human]", "[human]\nposition = 'here'", ["[human].position", "a list of 2 numbers"]),
         ("[scenario]", "simulation = 3\n[scenario]", ["simulation", "expected a table", "int"]),
@@ -636,3 +641,14 @@ def test_a_robot_keyframe_names_grip_points_and_is_solved_clear_of_the_person():
         "{ time_s = 1.0, points_m = { l_hand = [0, 0, 1] } }",
     )
     assert_names(error_of(person, build), "[motion].keyframes[1].points_m", "robot assistant")
+
+
+def test_a_symmetric_garment_is_built_as_asked():
+    from humans import Human
+
+    sc = parse(replace('kind = "robe"', 'kind = "robe"\nsymmetric = true'))
+    assert sc.garment.symmetric
+    g = build_models(sc).garment
+    want = make_garment("robe", GarmentSizing.for_human(Human()), 300, symmetric=True)
+    np.testing.assert_array_equal(g.faces, want.faces)
+    assert not parse(MINIMAL).garment.symmetric

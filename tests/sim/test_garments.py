@@ -290,3 +290,30 @@ def test_a_garment_held_behind_the_person_starts_clear_of_the_body(kind):
     v = g.vertices + np.array([-0.15, 0.0, 0.0])
     depth = radii[None, :] - np.linalg.norm(v[:, None, :] - centers[None, :, :], axis=2)
     assert depth.max() < 0.0, f"{kind}: a vertex starts {1000 * depth.max():.0f} mm inside"
+
+
+def _mirror_faces(g):
+    from scipy.spatial import cKDTree
+
+    dist, mirror = cKDTree(g.vertices).query(g.vertices * [1.0, -1.0, 1.0])
+    assert dist.max() < 1e-9  # the vertices are mirror images either way
+    faces = {tuple(sorted(f)) for f in g.faces}
+    return sum(tuple(sorted(mirror[f])) in faces for f in g.faces)
+
+
+@pytest.mark.parametrize("kind", ["robe", "jacket", "vest"])
+@pytest.mark.parametrize("target", [300, 1000, 2000])
+def test_a_symmetric_garment_is_triangulated_as_its_own_mirror_image(sizing, kind, target):
+    g = make_garment(kind, sizing, target, symmetric=True)
+    validate_mesh(g.vertices, g.faces)
+    assert abs(g.n_triangles - target) <= 0.15 * target
+    assert _mirror_faces(g) == len(g.faces)  # every triangle has its mirror image
+    left, right = (g.vertices[g.features[f"{s}_armhole"].vertices] for s in ("left", "right"))
+    np.testing.assert_allclose(np.sort(left[:, 1]), np.sort(-right[:, 1]), atol=1e-9)
+    if kind == "robe":  # the default mesh (the shipped scenarios' own) is not
+        assert _mirror_faces(make_garment(kind, sizing, target)) < 0.5 * len(g.faces)
+
+
+def test_symmetric_is_only_for_torso_garments(sizing):
+    with pytest.raises(ValueError, match="robe, jacket and vest"):
+        make_garment("shorts", sizing, 500, symmetric=True)
