@@ -64,3 +64,14 @@ def test_the_robot_trajectory_passes_the_hardware_safety_check(robot_run):
     assert np.ptp(traj.positions, axis=0).max() > 0.0 or sc.assistant.robot != "ur5e"
     envelope = SafetyEnvelope.from_model(robot, cartesian=CartesianLimits())
     check_trajectory(resample(traj, robot.controller_rate_hz), envelope)
+
+
+def test_the_valet_gets_both_arms_into_their_sleeves(robot_run):
+    name, _, res = robot_run
+    if name != "robe-robot-ur5e":
+        pytest.skip("the OpenMANIPULATOR-X only holds the collar: its run dresses no arm yet")
+    # By 9 s the lift has brought both sleeves up both arms (320 triangles: 62% / 67%; the
+    # one-arm-after-the-other valet of session 13 had the right arm at 0% here).
+    limbs = res.metrics["limbs"]
+    assert limbs["left_arm"]["dressed_fraction"] >= 0.5, limbs["left_arm"]
+    assert limbs["right_arm"]["dressed_fraction"] >= 0.5, limbs["right_arm"]
