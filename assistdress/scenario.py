@@ -17,6 +17,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from sim.garments import GARMENT_KINDS, TORSO_KINDS
+
 SHIPPED = resources.files("assistdress") / "scenarios"
 
 ACTION_KEYS: dict[str, dict[str, tuple]] = {
@@ -383,9 +385,8 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         raise ScenarioError(
             f"{file}: [garment]: give exactly one of 'kind' (robe, jacket, vest, shorts) or 'file' (an OBJ)"
         )
-    kinds = ("robe", "jacket", "vest", "shorts", "sleeve")
-    if kind is not None and kind not in kinds:
-        raise g.err("kind", "one of " + ", ".join(repr(k) for k in kinds), kind)
+    if kind is not None and kind not in GARMENT_KINDS:
+        raise g.err("kind", "one of " + ", ".join(repr(k) for k in GARMENT_KINDS), kind)
     pinned = g.get("pinned", list, [], expected="a list of feature names")
     if not all(isinstance(x, str) for x in pinned):
         raise g.err("pinned", "a list of feature names", pinned)
@@ -393,7 +394,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     if not 50 <= tri <= 200_000:
         raise g.err("triangles", "an integer within 50..200000", tri)
     symmetric = g.get("symmetric", bool, False)
-    if symmetric and kind not in ("robe", "jacket", "vest"):
+    if symmetric and kind not in TORSO_KINDS:
         raise g.err(
             "symmetric",
             "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",

@@ -335,9 +335,10 @@ def torso_garment(
     ``symmetric``: triangulate the left half as the mirror image of the right (an even
     number of columns round the torso, so that its alternating diagonals are mirrored, and
     the left sleeve's diagonals winding round it the other way), so that the mass-spring
-    cloth has no handedness. Off by default: the shipped scenarios were tuned on the default mesh, whose
-    vertices are mirror-symmetric but whose diagonals are not (about 40% of the faces of a
-    1k robe have a mirror image), so its sleeves shear and twist alike, not as mirrors.
+    cloth has no handedness. Off by default (all shipped scenarios but the UR5e valet were
+    tuned on the default mesh), whose vertices are mirror-symmetric but whose diagonals are
+    not (448 of a 1088-triangle robe's faces have a mirror image), so its sleeves shear and
+    twist alike, not as mirrors.
     """
     sz = sizing or GarmentSizing()
     # Area estimate at unit spacing, then choose the spacing that meets the target.
@@ -570,7 +571,8 @@ def sleeve(
     return g
 
 
-GARMENT_KINDS = ("robe", "jacket", "vest", "shorts", "sleeve")
+TORSO_KINDS = ("robe", "jacket", "vest")  # torso garments: the ones `symmetric` applies to
+GARMENT_KINDS = (*TORSO_KINDS, "shorts", "sleeve")
 
 
 def make_garment(
@@ -588,7 +590,7 @@ def make_garment(
         ValueError: ``symmetric`` for a garment that is not a torso garment.
     """
     styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
-    if symmetric and kind not in styles:
+    if symmetric and kind not in TORSO_KINDS:
         raise ValueError(f"symmetric triangulation is for robe, jacket and vest, not {kind!r}")
     if kind == "shorts":
         g = shorts(sizing, target_triangles)
