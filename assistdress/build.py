@@ -349,7 +349,8 @@ def _reach_start(
     from planners.ik import CollisionFreeIK, PositionTarget
 
     effs = effectors_for(model)
-    targets = []
+    spots: list[np.ndarray] = []
+    links: list[tuple[int, tuple]] = []
     active: list[str] = []
     for eff_name, feature in reach:
         key = f"[{who}].start_reach.{eff_name}"
@@ -362,12 +363,8 @@ def _reach_start(
                 f"garment {garment.name!r} has no feature {feature!r}; expected one of: {', '.join(sorted(garment.features))}",
             )
         e = effs[eff_name]
-        spot = garment.vertices[garment.features[feature].vertices].mean(axis=0)
-        base_xy = base[:3, 3] if not isinstance(model, Human) else q0[:3]
-        toward = base_xy - spot
-        toward[2] = 0.0
-        spot = spot + 0.03 * toward / max(np.linalg.norm(toward), 1e-9)
-        targets.append(PositionTarget(e.link, e.center, spot))
+        spots.append(garment.vertices[garment.features[feature].vertices].mean(axis=0))
+        links.append((e.link, e.center))
         if isinstance(model, Human):
             side = eff_name[0]
             active += [
@@ -378,6 +375,22 @@ def _reach_start(
             ]
         else:
             active = list(model.tree.joint_names)
+    origin = q0[:3] if isinstance(model, Human) else base[:3, 3]
+
+    def standing_off(toward_from) -> list:
+        """Each spot moved 3 cm toward ``origin`` (horizontally) from ``toward_from(spot)``."""
+        out = []
+        for (link, center), spot in zip(links, spots, strict=True):
+            toward = origin - toward_from(spot)
+            toward[2] = 0.0
+            out.append(
+                PositionTarget(
+                    link, center, spot + 0.03 * toward / max(np.linalg.norm(toward), 1e-9)
+                )
+            )
+        return out
+
+    targets = standing_off(lambda spot: spot)
     if isinstance(model, Human):
         pairs = model.collision_pairs
     else:
@@ -396,7 +409,21 @@ def _reach_start(
     res = solve(active if arm_first else [*active, *spine])
     if arm_first and (res.max_penetration > 1e-3 or not res.success):
         res = solve([*active, *spine])
-    if res.max_penetration > 1e-3 or (not res.success and res.position_error > 0.02):
+
+    def short(r) -> bool:
+        return r.max_penetration > 1e-3 or (not r.success and r.position_error > 0.02)
+
+    if not isinstance(model, Human) and len(spots) > 1 and short(res):
+        # A robot's grip points are on one rigid tool: moved toward the base each on its
+        # own, the points of a hanger come nearer together than its bar allows (3 cm short
+        # on the OpenMANIPULATOR-X, whose base is close); stand them all off the same way,
+        # toward the base from their middle.
+        middle = np.mean(spots, axis=0)
+        targets = standing_off(lambda spot: middle)
+        rigid = solve(active)
+        if not short(rigid) or rigid.position_error < res.position_error:
+            res = rigid
+    if short(res):
         raise _err(
             sc,
             f"[{who}].start_reach",

@@ -20,8 +20,9 @@ pytestmark = pytest.mark.sim
 
 CASES = {
     # scenario: (triangles, simulated seconds: past the robot's first motion)
-    "robe-robot-ur5e": (300, 9.0),  # into the lift (it holds still while the arms go in)
-    "robe-robot-dynamixel": (300, 3.0),
+    # into the lift (each holds still while the arms go in)
+    "robe-robot-ur5e": (300, 9.0),
+    "robe-robot-dynamixel": (450, 9.0),  # its queue drops a 320-triangle robe
 }
 
 
@@ -61,17 +62,16 @@ def test_the_robot_trajectory_passes_the_hardware_safety_check(robot_run):
     robot = get_robot(sc.assistant.robot, sc.assistant.tool)  # a hanger's clamps are checked too
     traj = Trajectory.load(res.folder / "assistant_trajectory.json", model=robot)
     assert traj.robot == robot.name and len(traj.times) > 10
-    assert np.ptp(traj.positions, axis=0).max() > 0.0 or sc.assistant.robot != "ur5e"
+    assert np.ptp(traj.positions, axis=0).max() > 0.1  # it lifts (rad)
     envelope = SafetyEnvelope.from_model(robot, cartesian=CartesianLimits())
     check_trajectory(resample(traj, robot.controller_rate_hz), envelope)
 
 
 def test_the_valet_gets_both_arms_into_their_sleeves(robot_run):
-    name, _, res = robot_run
-    if name != "robe-robot-ur5e":
-        pytest.skip("the OpenMANIPULATOR-X only holds the collar: its run dresses no arm yet")
-    # By 9 s the lift has brought both sleeves up both arms (320 triangles: 62% / 67%; the
-    # one-arm-after-the-other valet of session 13 had the right arm at 0% here).
+    _, _, res = robot_run
+    # By 9 s the lift has brought both sleeves up both arms (the UR5e at 320 triangles:
+    # 62% / 67%, the one-arm-after-the-other valet of session 13 had the right arm at 0%
+    # here; the OpenMANIPULATOR-X at 452: 67% / 58%, session 13's collar hold 0% / 0%).
     limbs = res.metrics["limbs"]
     assert limbs["left_arm"]["dressed_fraction"] >= 0.5, limbs["left_arm"]
     assert limbs["right_arm"]["dressed_fraction"] >= 0.5, limbs["right_arm"]

@@ -652,3 +652,36 @@ def test_a_symmetric_garment_is_built_as_asked():
     want = make_garment("robe", GarmentSizing.for_human(Human()), 300, symmetric=True)
     np.testing.assert_array_equal(g.faces, want.faces)
     assert not parse(MINIMAL).garment.symmetric
+
+
+def test_a_near_robot_stands_a_hanger_off_the_robe_as_one_piece():
+    # The OpenMANIPULATOR-X's base is 0.2-0.3 m behind the armhole tops: each clamp's start
+    # target moved 3 cm toward the base on its own brings the two 0.47 m apart, nearer
+    # than the 0.5 m bar allows (it failed here, 3 cm short); moved the same way, toward
+    # the base from their middle, they are reached.
+    from assistdress.build import effectors_for
+
+    omx = (
+        HANGER_ROBOT.replace('"ur5e"', '"open-manipulator-x"')
+        .replace("[-0.6, 0.0, 1.8]", "[-0.45, 0.0, 1.3]")
+        .split("[assistant.motion]")[0]
+        + "[motion]"
+    )
+    text = replace("[motion]", omx).replace(
+        'kind = "robe"',
+        'kind = "robe"\nmaterial = "cotton"\noffset = [-0.15, 0.0, 0.0]\nsymmetric = true',
+    )
+    m = build(text)
+    robot, base, g = m.assistant, m.assistant_base, m.garment
+    T = robot.tree.fk(m.assistant_q0, base)
+    effs = effectors_for(robot)
+    off = {}
+    for side in ("left", "right"):
+        e = effs[f"{side}_clamp"]
+        clamp = T[e.link, :3, :3] @ e.center + T[e.link, :3, 3]
+        top = g.vertices[g.features[f"{side}_armhole_top"].vertices].mean(axis=0)
+        off[side] = clamp - top
+    for side, d in off.items():
+        assert 0.02 < np.linalg.norm(d) < 0.05, (side, d)  # just outside its armhole top
+        assert d[0] < -0.02, (side, d)  # toward the robot, behind the person
+    np.testing.assert_allclose(off["left"], off["right"], atol=0.01)  # the same way
