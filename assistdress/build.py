@@ -284,12 +284,23 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
             frames.append(k)
             continue
         key = f"[assistant.motion].keyframes[{i}].points_m"
+        pose = human_motion.at(k.time_s) if human_motion is not None else human_q0
+        origin = np.zeros(3)
+        if k.points_from is not None:
+            if k.points_from not in human.tree.joint_names:
+                raise _err(
+                    sc,
+                    f"[assistant.motion].keyframes[{i}].points_from",
+                    f"a joint of the person (e.g. neck_flexion, l_shoulder_flexion), not "
+                    f"{k.points_from!r}",
+                )
+            origin = human.tree.fk(pose)[human.tree.index(k.points_from), :3, 3]
+        points = [(name, origin + np.array(point)) for name, point in k.points_m]
         targets = []
-        for name, point in k.points_m:
+        for name, point in points:
             if name not in effs:
                 raise _err(sc, f"{key}.{name}", f"expected one of: {', '.join(effs)}")
-            targets.append(PositionTarget(effs[name].link, effs[name].center, np.array(point)))
-        pose = human_motion.at(k.time_s) if human_motion is not None else human_q0
+            targets.append(PositionTarget(effs[name].link, effs[name].center, point))
         person = SphereObstacles(
             human.tree.sphere_centers(human.tree.fk(pose)),
             human.tree.sphere_radius + ROBOT_CLEARANCE_M,
@@ -297,7 +308,7 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
         res = ik.solve(q, list(robot.tree.joint_names), targets, obstacles=person)
         got = dict(zip(effs, robot.grip_point_positions(res.q, base), strict=True))
         worst, where = max(
-            (float(np.linalg.norm(got[name] - np.array(point))), name) for name, point in k.points_m
+            (float(np.linalg.norm(got[name] - point)), name) for name, point in points
         )
         if res.max_penetration > 1e-3 or worst > POINT_TOLERANCE_M:
             raise _err(
@@ -312,7 +323,9 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
         deg.update(
             {n: float(np.degrees(v)) for n, v in zip(robot.tree.joint_names, q, strict=True)}
         )
-        frames.append(dataclasses.replace(k, joints_deg=tuple(deg.items()), points_m=()))
+        frames.append(
+            dataclasses.replace(k, joints_deg=tuple(deg.items()), points_m=(), points_from=None)
+        )
     return dataclasses.replace(sc.assistant_motion, keyframes=tuple(frames))
 
 

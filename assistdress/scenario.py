@@ -205,6 +205,9 @@ class KeyframeSpec:
     # A robot's grip points (effector -> world point, m): solved to joint angles with the
     # robot's collision-free IK when the scenario is built (a scripted Cartesian path).
     points_m: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+    # The person's joint that ``points_m`` are offsets from (world axes, m), where that
+    # joint is in the person's reference pose at the keyframe's time; None: world points.
+    points_from: str | None = None
 
 
 @dataclass(frozen=True)
@@ -300,6 +303,11 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
                 raise k.err(f"joints.{name}", "a number", v)
         pts = k.table("points_m")
         points = tuple((str(name), pts.vector(name, 3, None)) for name in list(pts.data))
+        points_from = k.get("points_from", str, None)
+        if points_from is not None and not points:
+            raise k.err(
+                "points_from", "points_m beside it (the offsets from that joint)", points_from
+            )
         k.done()
         out.append(
             KeyframeSpec(
@@ -307,6 +315,7 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
                 tuple((n, float(v)) for n, v in deg.items()),
                 tuple((n, float(v)) for n, v in m.items()),
                 points,
+                points_from,
             )
         )
     t.done()

@@ -685,3 +685,44 @@ def test_a_near_robot_stands_a_hanger_off_the_robe_as_one_piece():
         assert 0.02 < np.linalg.norm(d) < 0.05, (side, d)  # just outside its armhole top
         assert d[0] < -0.02, (side, d)  # toward the robot, behind the person
     np.testing.assert_allclose(off["left"], off["right"], atol=0.01)  # the same way
+
+
+def test_robot_keyframe_points_can_follow_a_joint_of_the_person():
+    # `points_from`: the points are offsets from where that joint of the person is at the
+    # keyframe's time, so a taller person gets the robe lifted higher.
+    from assistdress.build import effectors_for
+
+    text = replace("[motion]", HANGER_ROBOT).replace(
+        'kind = "robe"', 'kind = "robe"\noffset = [-0.15, 0.0, 0.0]'
+    )
+    relative = text.replace(
+        "{ time_s = 3.0, points_m = { left_clamp = [-0.11, 0.25, 1.50], right_clamp = [-0.11, -0.25, 1.50] } }",
+        '{ time_s = 3.0, points_from = "neck_flexion", points_m = { left_clamp = [-0.11, 0.25, 0.04], right_clamp = [-0.11, -0.25, 0.04] } }',
+    )
+    assert relative != text
+
+    def lifted(src):
+        m = build(src)
+        robot, base = m.assistant, m.assistant_base
+        e = effectors_for(robot)["left_clamp"]
+        T = robot.tree.fk(m.assistant_motion.at(3.0), base)
+        neck = m.human.tree.fk(m.human_motion.at(3.0))[m.human.tree.index("neck_flexion"), :3, 3]
+        return T[e.link, :3, :3] @ e.center + T[e.link, :3, 3], neck
+
+    for height in ("1.75", "1.85"):
+        clamp, neck = lifted(relative.replace("height_m = 1.75", f"height_m = {height}"))
+        np.testing.assert_allclose(clamp, neck + [-0.11, 0.25, 0.04], atol=0.01)
+    short, _ = lifted(relative)
+    tall, _ = lifted(relative.replace("height_m = 1.75", "height_m = 1.85"))
+    assert tall[2] - short[2] > 0.04  # the neck is 5-6 cm higher on the taller person
+    world, _ = lifted(text.replace("height_m = 1.75", "height_m = 1.85"))
+    np.testing.assert_allclose(world, [-0.11, 0.25, 1.50], atol=0.01)  # world points stay
+
+    key = "[assistant.motion].keyframes[1].points_from"
+    bad = relative.replace('points_from = "neck_flexion"', 'points_from = "neck"')
+    assert_names(error_of(bad, build), key, "a joint of the person", "'neck'")
+    alone = text.replace(
+        "{ time_s = 3.0, points_m",
+        '{ time_s = 2.0, points_from = "neck_flexion" },\n  { time_s = 3.0, points_m',
+    )
+    assert_names(error_of(alone), "keyframes[1].points_from", "points_m beside it")
