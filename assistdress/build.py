@@ -285,6 +285,7 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
             continue
         key = f"[assistant.motion].keyframes[{i}].points_m"
         pose = human_motion.at(k.time_s) if human_motion is not None else human_q0
+        person_T = human.tree.fk(pose)
         origin = np.zeros(3)
         if k.points_from is not None:
             if k.points_from not in human.tree.joint_names:
@@ -294,7 +295,7 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
                     f"a joint of the person (e.g. neck_flexion, l_shoulder_flexion), not "
                     f"{k.points_from!r}",
                 )
-            origin = human.tree.fk(pose)[human.tree.index(k.points_from), :3, 3]
+            origin = person_T[human.tree.index(k.points_from), :3, 3]
         points = [(name, origin + np.array(point)) for name, point in k.points_m]
         targets = []
         for name, point in points:
@@ -302,7 +303,7 @@ def _solve_points(sc: Scenario, robot, base, q_start, human: Human, human_q0, hu
                 raise _err(sc, f"{key}.{name}", f"expected one of: {', '.join(effs)}")
             targets.append(PositionTarget(effs[name].link, effs[name].center, point))
         person = SphereObstacles(
-            human.tree.sphere_centers(human.tree.fk(pose)),
+            human.tree.sphere_centers(person_T),
             human.tree.sphere_radius + ROBOT_CLEARANCE_M,
         )
         res = ik.solve(q, list(robot.tree.joint_names), targets, obstacles=person)
@@ -410,8 +411,8 @@ def _reach_start(
         pairs = model.tree.collision_pairs(model.home)
     ik = CollisionFreeIK(model.tree, pairs, base=base)
 
-    def solve(joints):
-        return ik.solve(q0, sorted(set(joints), key=model.tree.index), targets, obstacles=obstacles)
+    def solve(joints, goals):
+        return ik.solve(q0, sorted(set(joints), key=model.tree.index), goals, obstacles=obstacles)
 
     # The person's arms first, then the spine too: with the spine free from the start, a
     # person reaching across to their own shoulder bowed 80 degrees where the arm alone
@@ -419,9 +420,9 @@ def _reach_start(
     # (planners.limbs.reaching_joints).
     spine = ["spine_flexion", "spine_twist"] if isinstance(model, Human) else []
     arm_first = bool(spine) and who == "human"
-    res = solve(active if arm_first else [*active, *spine])
+    res = solve(active if arm_first else [*active, *spine], targets)
     if arm_first and (res.max_penetration > 1e-3 or not res.success):
-        res = solve([*active, *spine])
+        res = solve([*active, *spine], targets)
 
     def short(r) -> bool:
         return r.max_penetration > 1e-3 or (not r.success and r.position_error > 0.02)
@@ -432,8 +433,7 @@ def _reach_start(
         # on the OpenMANIPULATOR-X, whose base is close); stand them all off the same way,
         # toward the base from their middle.
         middle = np.mean(spots, axis=0)
-        targets = standing_off(lambda spot: middle)
-        rigid = solve(active)
+        rigid = solve(active, standing_off(lambda spot: middle))
         if not short(rigid) or rigid.position_error < res.position_error:
             res = rigid
     if short(res):
