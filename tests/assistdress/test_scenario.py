@@ -75,6 +75,22 @@ def test_every_shipped_scenario_parses_and_resolves(name):
                 assert a.get(key) in m.garment.features
 
 
+DRAFTS = sorted((Path(__file__).parents[2] / "docs" / "drafts").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", DRAFTS, ids=[p.stem for p in DRAFTS])
+def test_every_draft_scenario_still_builds(path):
+    """The drafts in docs/drafts (scenarios that do not dress yet, kept for the next try)
+    must keep loading and building as the code changes, or they stop being a start."""
+    sc = load_scenario(path)
+    m = build_models(sc)
+    assert sc.actions and m.garment.n_triangles > 0
+    for a in sc.actions:
+        for key in ("feature", "toward"):
+            if a.get(key):
+                assert a.get(key) in m.garment.features
+
+
 def test_slice_scenario_parses():
     assert "robe-assisted" in shipped_scenarios()
     sc = load_scenario(SLICE)
