@@ -82,7 +82,13 @@ def _motion(sc: Scenario, where: str, tree, base, spec, model=None) -> Reference
     # A robot's keyframes are rest-to-rest moves, as its planned motions are: with one
     # spline through all of them, a UR5e's lift of a robe changed with where it retreated
     # to afterward (measured, docs/robot-assistants.md).
-    return ReferenceMotion(tree, base, frames, rest_to_rest=isinstance(model, RobotModel))
+    return ReferenceMotion(
+        tree,
+        base,
+        frames,
+        rest_to_rest=isinstance(model, RobotModel),
+        local=spec.interpolation == "local",
+    )
 
 
 def human_start_pose(human: Human, spec) -> np.ndarray:

@@ -216,6 +216,9 @@ class MotionSpec:
     bvh: Path | None = None  # a mocap file instead of keyframes
     bvh_fps: float = 30.0
     bvh_map: tuple[tuple[str, str], ...] = ()  # our segment -> BVH joint name
+    # "spline": one cubic through all keyframes; "local": each stretch depends on its own
+    # keyframes and one either side (humans.motion.ReferenceMotion).
+    interpolation: str = "spline"
 
 
 @dataclass(frozen=True)
@@ -269,6 +272,9 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
     bvh_fps = t.number("bvh_fps", 30.0, 1.0, 240.0)
     bvh_map = t.get("bvh_map", dict, {}, expected="a table of segment = BVH joint name")
     frames = t.get("keyframes", list, [], expected="a list of keyframe tables")
+    interpolation = t.get("interpolation", str, "spline", expected='"spline" or "local"')
+    if interpolation not in ("spline", "local"):
+        raise t.err("interpolation", '"spline" or "local"', interpolation)
     kf_file = t.get(
         "file", str, None, expected="a TOML file of keyframes, relative to the scenario"
     )
@@ -324,6 +330,7 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
         (base_dir / bvh).resolve() if bvh else None,
         bvh_fps,
         tuple((str(k), str(v)) for k, v in bvh_map.items()),
+        interpolation,
     )
 
 

@@ -5,7 +5,11 @@ they move; the others keep the ``base`` pose. Interpolation is a cubic spline wi
 velocity at the first and last keyframe (C2-smooth between them), clamped to the joint
 limits; or, with ``rest_to_rest``, a minimum-jerk move from each keyframe to the next that
 stops at every keyframe (a robot's: its motion between two keyframes then depends on
-those two alone).
+those two alone); or, with ``local``, a shape-preserving cubic (PCHIP slopes, zero at the
+first and last keyframe) that passes through the keyframes, stopping only where a joint
+turns back (so it overshoots none of them), and whose stretch between two keyframes
+depends on those two and one either side alone (C1-smooth), so a queue's later keyframes
+can be tuned without moving what comes before.
 """
 
 from __future__ import annotations
@@ -14,7 +18,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import CubicSpline
+from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
 
 
 @dataclass(frozen=True)
@@ -32,6 +36,8 @@ class ReferenceMotion:
         tree: a ``robots.kinematics.KinematicTree`` (names and limits).
         base: the pose joints not named by any keyframe keep (full vector).
         keyframes: at least one keyframe; times strictly increasing.
+        rest_to_rest: stop at every keyframe (minimum-jerk moves between them).
+        local: a local shape-preserving cubic instead of one spline through all keyframes.
 
     Example:
         >>> from humans import Human
@@ -47,6 +53,7 @@ class ReferenceMotion:
         base: np.ndarray,
         keyframes: Sequence[Keyframe],
         rest_to_rest: bool = False,
+        local: bool = False,
     ) -> None:
         if not keyframes:
             raise ValueError("a reference motion needs at least one keyframe")
@@ -68,6 +75,10 @@ class ReferenceMotion:
         self.rest_to_rest = rest_to_rest
         if len(times) == 1 or rest_to_rest:
             self._spline = None
+        elif local:
+            slopes = PchipInterpolator(times, self.poses, axis=0).derivative()(times)
+            slopes[0] = slopes[-1] = 0.0  # at rest at the first and last keyframe
+            self._spline = CubicHermiteSpline(times, self.poses, slopes, axis=0)
         else:
             self._spline = CubicSpline(times, self.poses, axis=0, bc_type="clamped")
 

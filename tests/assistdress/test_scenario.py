@@ -316,6 +316,22 @@ def test_joint_in_the_wrong_unit_table():
     assert_names(msg, "keyframes[1].joints_m.l_elbow", "belongs in joints_deg")
 
 
+def test_a_motion_can_be_interpolated_locally():
+    three = replace(
+        "  { time_s = 1.0, joints_deg = { l_elbow = 30 } },\n",
+        "  { time_s = 1.0, joints_deg = { l_elbow = 30 } },\n"
+        "  { time_s = 2.0, joints_deg = { l_elbow = 80 } },\n",
+    )
+    local = three.replace("[motion]\n", '[motion]\ninterpolation = "local"\n', 1)
+    spline, pchip = build(three).human_motion, build(local).human_motion
+    e = spline.tree.index("l_elbow")
+    assert parse(three).human_motion.interpolation == "spline"
+    assert spline.at(1.0)[e] == pytest.approx(pchip.at(1.0)[e])  # both through the keyframe
+    assert abs(spline.velocity(1.0)[e] - pchip.velocity(1.0)[e]) > 1e-3  # by other curves
+    msg = error_of(local.replace('"local"', '"cubic"'))
+    assert_names(msg, "[motion].interpolation", '"spline" or "local"', "cubic")
+
+
 ACTION_TAIL = '[[actions]]\ntype = "track"\nduration_s = 1.0\n'
 
 

@@ -213,3 +213,37 @@ def test_rest_to_rest_stops_at_every_keyframe_and_each_move_is_its_own(human):
     spline = ReferenceMotion(human.tree, base, frames)
     spline_later = ReferenceMotion(human.tree, base, [*frames[:2], Keyframe(3.0, {"l_elbow": 2.0})])
     assert not np.allclose(spline.at(0.5), spline_later.at(0.5))  # where a spline couples
+
+
+def test_local_interpolation_moves_through_keyframes_and_each_stretch_is_its_own(human):
+    """``local``: through every keyframe, stopping only where a joint turns back (so no
+    overshoot), at rest at the ends, and a later keyframe leaves the stretches two keyframes before it as they
+    were (one spline through all of them moves them all)."""
+    base = human.standing()
+    e = human.tree.index("l_elbow")
+    values = [0.2, 1.2, 0.6, 0.5, 0.3]
+    frames = [Keyframe(float(i), {"l_elbow": v}) for i, v in enumerate(values)]
+    m = ReferenceMotion(human.tree, base, frames, local=True)
+    for i, v in enumerate(values):
+        assert m.at(float(i))[e] == pytest.approx(v, abs=1e-12)
+    assert m.velocity(0.0)[e] == 0.0 and abs(m.velocity(1e-6)[e]) < 1e-4  # at rest at the start
+    assert abs(m.velocity(4.0 - 1e-6)[e]) < 1e-4  # and at the end
+    assert abs(m.velocity(3.0)[e]) > 0.1  # it moves on through a keyframe on the way down
+    assert m.velocity(1.0)[e] == 0.0  # and stops where the joint turns back (no overshoot)
+    h = 1e-5
+    for t in (0.3, 1.5, 2.9, 3.6):
+        fd = (m.at(t + h)[e] - m.at(t - h)[e]) / (2 * h)
+        assert m.velocity(t)[e] == pytest.approx(fd, abs=1e-5)
+    for k in range(4):  # shape-preserving: between two keyframes, within their values
+        seg = [m.at(t)[e] for t in np.linspace(k, k + 1, 21)]
+        lo, hi = sorted(values[k : k + 2])
+        assert lo - 1e-12 <= min(seg) and max(seg) <= hi + 1e-12
+    later = ReferenceMotion(
+        human.tree, base, [*frames[:4], Keyframe(4.0, {"l_elbow": 1.4})], local=True
+    )
+    for t in np.linspace(0.0, 2.0, 21):
+        np.testing.assert_array_equal(later.at(t), m.at(t))
+    assert not np.allclose(later.at(3.5), m.at(3.5))
+    spline = ReferenceMotion(human.tree, base, frames)
+    spline_later = ReferenceMotion(human.tree, base, [*frames[:4], Keyframe(4.0, {"l_elbow": 1.4})])
+    assert not np.allclose(spline.at(0.5), spline_later.at(0.5))  # one spline couples them
