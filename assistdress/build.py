@@ -82,6 +82,13 @@ def _motion(sc: Scenario, where: str, tree, base, spec, model=None) -> Reference
     # A robot's keyframes are rest-to-rest moves, as its planned motions are: with one
     # spline through all of them, a UR5e's lift of a robe changed with where it retreated
     # to afterward (measured, docs/robot-assistants.md).
+    if isinstance(model, RobotModel) and spec.interpolation != "spline":
+        raise _err(
+            sc,
+            f"[{where}].interpolation",
+            "nothing for a robot: its keyframes are always rest-to-rest moves (each "
+            "depends on its two keyframes alone)",
+        )
     return ReferenceMotion(
         tree,
         base,

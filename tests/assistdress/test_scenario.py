@@ -63,16 +63,21 @@ def replace(old: str, new: str, text: str = MINIMAL) -> str:
 SLICE = Path(__file__).parent / "scenarios" / "robe-slice.toml"
 
 
-@pytest.mark.parametrize("name", shipped_scenarios())
-def test_every_shipped_scenario_parses_and_resolves(name):
-    sc = load_scenario(name)
+def _builds_with_its_features(sc):
+    """Build ``sc``; its queue is not empty and every feature its actions name exists."""
     m = build_models(sc)
     assert sc.actions and m.garment.n_triangles > 0
-    assert m.warnings == ()  # no reference keyframe in self-collision
     for a in sc.actions:
         for key in ("feature", "toward"):
             if a.get(key):
                 assert a.get(key) in m.garment.features
+    return m
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_every_shipped_scenario_parses_and_resolves(name):
+    m = _builds_with_its_features(load_scenario(name))
+    assert m.warnings == ()  # no reference keyframe in self-collision
 
 
 DRAFTS = sorted((Path(__file__).parents[2] / "docs" / "drafts").glob("*.toml"))
@@ -82,13 +87,7 @@ DRAFTS = sorted((Path(__file__).parents[2] / "docs" / "drafts").glob("*.toml"))
 def test_every_draft_scenario_still_builds(path):
     """The drafts in docs/drafts (scenarios that do not dress yet, kept for the next try)
     must keep loading and building as the code changes, or they stop being a start."""
-    sc = load_scenario(path)
-    m = build_models(sc)
-    assert sc.actions and m.garment.n_triangles > 0
-    for a in sc.actions:
-        for key in ("feature", "toward"):
-            if a.get(key):
-                assert a.get(key) in m.garment.features
+    _builds_with_its_features(load_scenario(path))
 
 
 def test_slice_scenario_parses():
@@ -330,6 +329,11 @@ def test_a_motion_can_be_interpolated_locally():
     assert abs(spline.velocity(1.0)[e] - pchip.velocity(1.0)[e]) > 1e-3  # by other curves
     msg = error_of(local.replace('"local"', '"cubic"'))
     assert_names(msg, "[motion].interpolation", '"spline" or "local"', "cubic")
+    robot = replace("[motion]", HANGER_ROBOT).replace(
+        "[assistant.motion]\n", '[assistant.motion]\ninterpolation = "local"\n'
+    )
+    msg = error_of(robot, build)
+    assert_names(msg, "[assistant.motion].interpolation", "rest-to-rest")
 
 
 ACTION_TAIL = '[[actions]]\ntype = "track"\nduration_s = 1.0\n'

@@ -217,8 +217,8 @@ def test_rest_to_rest_stops_at_every_keyframe_and_each_move_is_its_own(human):
 
 def test_local_interpolation_moves_through_keyframes_and_each_stretch_is_its_own(human):
     """``local``: through every keyframe, stopping only where a joint turns back (so no
-    overshoot), at rest at the ends, and a later keyframe leaves the stretches two keyframes before it as they
-    were (one spline through all of them moves them all)."""
+    overshoot), at rest at the ends, and a later keyframe leaves the stretches two
+    keyframes before it as they were (one spline through all of them moves them all)."""
     base = human.standing()
     e = human.tree.index("l_elbow")
     values = [0.2, 1.2, 0.6, 0.5, 0.3]
