@@ -195,9 +195,13 @@ def _escape_pose(actor, idx, obstacles) -> np.ndarray | None:
     person's head can start a motion inside a robot's keep-out: the next motion then
     starts with a straight move out of the overlap to the nearest clear pose
     (collision-free IK from where it is, no targets) instead of being refused because
-    its start is in collision. ``None`` where there is nothing to escape.
+    its start is in collision. The same holds for a person's own body: a feedback action
+    (Align pressing the hand along the back) can leave a limb touching the person, and the
+    Track after it then starts by moving clear (it was refused, and the person stood still
+    for the rest of the queue: the jacket draft, session 17). ``None`` where there is
+    nothing to escape.
     """
-    if obstacles is None:
+    if obstacles is None and actor.pairs is None:
         return None
     from planners.ik import CollisionFreeIK
     from planners.rrt import PlanningError, sphere_collision_free
@@ -205,7 +209,8 @@ def _escape_pose(actor, idx, obstacles) -> np.ndarray | None:
     q = actor.q
     is_free = sphere_collision_free(
         actor.tree, actor.pairs, q, idx, base=actor.base,
-        obstacles=(obstacles.centers, obstacles.radii), obstacle_movers=obstacles.movers,
+        obstacles=None if obstacles is None else (obstacles.centers, obstacles.radii),
+        obstacle_movers=None if obstacles is None else obstacles.movers,
     )  # fmt: skip
     if is_free(q[idx][None])[0]:
         return None

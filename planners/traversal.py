@@ -55,28 +55,78 @@ class FollowPath(Action):
 KEYFRAME_CLEARANCES_M = (0.005, 0.002, 2e-4)
 
 
+# A keyframe solve that misses its targets (or ends in collision) is tried again at each
+# clearance from the actor's pose and from this many starts near it (at most this far from
+# it per joint, radians; drawn from a fixed seed, so runs stay reproducible). SLSQP can end
+# far off from one start and meet the targets from one nearby: a person's Drag keyframe
+# missed by 89 cm from an arm 0.14 deg away from one that met it (the jacket draft,
+# session 17).
+KEYFRAME_RESTARTS = 6
+KEYFRAME_RESTART_SPREAD_RAD = 0.15
+
+
+def _solved(res, exact: bool) -> bool:
+    return res.max_penetration <= 1e-3 and (not exact or res.success or res.position_error <= 0.03)
+
+
+def _starts(actor, active):
+    """The actor's pose, then :data:`KEYFRAME_RESTARTS` nudged copies of it (active joints)."""
+    tree = actor.tree
+    idx = np.array([tree.index(j) if isinstance(j, str) else int(j) for j in active])
+    rng = np.random.default_rng(0)
+    yield np.asarray(actor.q, dtype=float)
+    for _ in range(KEYFRAME_RESTARTS):
+        q0 = np.array(actor.q, dtype=float)
+        nudge = rng.uniform(-KEYFRAME_RESTART_SPREAD_RAD, KEYFRAME_RESTART_SPREAD_RAD, len(idx))
+        q0[idx] = np.clip(q0[idx] + nudge, tree.lower[idx], tree.upper[idx])
+        yield q0
+
+
 def solve_keyframe(actor, active, targets, exact: bool = True, **kwargs) -> np.ndarray:
     """A collision-free IK keyframe (Eq. 1) with a few mm of clearance so RRT can start there.
+
+    The first solve is from the actor's pose, at the largest clearance that ends collision
+    free; where it misses (off target, or no clearance ends clear), the solve is tried again
+    at every clearance and from nearby starts (:data:`KEYFRAME_RESTARTS`), and the first
+    that meets the targets collision-free is taken.
 
     Args:
         exact: the targets must be met (within 3 cm); otherwise they only pull (soft
             targets, as in Stretch) and any collision-free pose is accepted.
 
     Raises:
-        RuntimeError: when the targets are missed (``exact``) or no collision-free pose exists.
+        RuntimeError: when the targets are missed (``exact``) or no collision-free pose exists;
+            the message is the first solve's.
     """
-    from planners.ik import CollisionFreeIK, nearest_turn
+    from planners.ik import CollisionFreeIK
 
-    for clearance in KEYFRAME_CLEARANCES_M:
-        ik = CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=clearance)
+    iks = [
+        CollisionFreeIK(actor.tree, actor.pairs, base=actor.base, clearance=c)
+        for c in KEYFRAME_CLEARANCES_M
+    ]
+    for ik in iks:
         res = ik.solve(actor.q, active, targets, **kwargs)
         if res.max_penetration <= 1e-3:
             break
+    first = res
+    if not _solved(res, exact):
+        for k, q0 in enumerate(_starts(actor, active)):
+            for ik in iks[1:] if k == 0 else iks:  # the first solve was iks[0] from here
+                res = ik.solve(q0, active, targets, **kwargs)
+                if _solved(res, exact):
+                    return _nearest(actor, res.q)
+        res = first
     if res.max_penetration > 1e-3:
         raise RuntimeError(f"no collision-free keyframe: {res.message}")
     if exact and not res.success and res.position_error > 0.03:
         raise RuntimeError(
             f"no keyframe pose: {res.message} ({100 * res.position_error:.1f} cm off)"
         )
-    # The same pose without spinning a joint a full turn (a UR's joints span +-360 deg).
-    return nearest_turn(actor.tree, res.q, actor.q)
+    return _nearest(actor, res.q)
+
+
+def _nearest(actor, q):
+    """The same pose without spinning a joint a full turn (a UR's joints span +-360 deg)."""
+    from planners.ik import nearest_turn
+
+    return nearest_turn(actor.tree, q, actor.q)

@@ -1,6 +1,7 @@
 """Primitive actions without a simulator: Track's collision-free blend, Align's goal
 direction, Drag's path nodes, Stretch's keyframes and the action registry."""
 
+import dataclasses
 from types import SimpleNamespace
 
 import numpy as np
@@ -75,6 +76,32 @@ def test_track_blends_a_drifted_pose_back_onto_the_reference_without_collisions(
     assert track.record.status == "done"
 
 
+def test_a_track_that_starts_with_a_hand_pressed_into_the_body_first_moves_clear(human):
+    # An Align can leave the hand pressed into the person (here the right arm 6 mm into the
+    # hip): the Track after it moves out of the overlap first instead of being refused.
+    q0 = human.standing()
+    motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, {"r_elbow": 1.2})])
+    pressed = human.pose({"r_shoulder_abduction": 0.17}, q0)
+    start_overlap = human.tree.penetration(pressed, human.collision_pairs)
+    assert start_overlap > 0.005
+    actor = _actor(human, pressed, motion)
+    ctx = _ctx(actor)
+    track = Track(_spec("track", duration_s=1.0, actors=None))
+    track.start(ctx)
+    assert track.record.details["transitions"]["human"]["rrt"]
+    poses, done = [], False
+    while not done:
+        done = track.update(ctx)
+        actor.q = actor.target
+        poses.append(actor.q.copy())
+        ctx.time += ctx.control_dt
+    np.testing.assert_allclose(poses[-1], motion.at(1.0), atol=1e-9)
+    overlaps = [human.tree.penetration(q, human.collision_pairs) for q in poses]
+    assert max(overlaps) <= start_overlap + 1e-9  # never further in
+    assert max(overlaps[len(overlaps) // 2 :]) <= 1e-3  # and clear once out
+    assert track.record.status == "done"
+
+
 def _images(directions: np.ndarray, values: np.ndarray):
     """A stand-in for CubeMapImages with the two arrays goal_direction reads."""
     best = int(np.argmin(values))
@@ -140,6 +167,44 @@ def test_a_failed_drag_plan_leaves_the_actor_where_it_was(human):
     with pytest.raises(RuntimeError, match="keyframe"):
         drag.start(ctx)
     np.testing.assert_array_equal(actor.q, q)
+
+
+def test_a_keyframe_solve_that_ends_off_target_is_tried_again_from_nearby_starts(
+    human, monkeypatch
+):
+    from planners import ik as ik_module
+    from planners.ik import PositionTarget
+    from planners.traversal import solve_keyframe
+
+    q = human.standing()
+    actor = _actor(human, q)
+    eff = actor.effector("r_hand")
+    goal = PositionTarget(eff.link, eff.center, actor.effector_position("r_hand") + [0.15, 0, 0.1])
+    real = ik_module.CollisionFreeIK.solve
+    starts = []
+
+    def stuck_at_the_actors_pose(self, q_current, *args, **kwargs):
+        # SLSQP ending far off from one start (as it did for a Drag keyframe), fine elsewhere.
+        res = real(self, q_current, *args, **kwargs)
+        starts.append(np.array(q_current))
+        if np.array_equal(q_current, q):
+            return dataclasses.replace(res, success=False, position_error=0.9)
+        return res
+
+    monkeypatch.setattr(ik_module.CollisionFreeIK, "solve", stuck_at_the_actors_pose)
+    arm = limb_joints(human.tree, "r_hand")
+    key = solve_keyframe(actor, arm, [goal])
+    assert np.linalg.norm(actor.effector_position("r_hand", key) - goal.target) < 0.03
+    assert len(starts) >= 2 and not np.array_equal(starts[-1], q)  # a nudged start
+    assert np.max(np.abs(starts[-1] - q)) <= 0.15 + 1e-12  # near the pose, arm joints only
+    moved = set(np.flatnonzero(starts[-1] != q).tolist())
+    assert moved and moved <= {human.tree.index(j) for j in arm}
+    np.testing.assert_array_equal(solve_keyframe(actor, arm, [goal]), key)  # reproducible
+    np.testing.assert_array_equal(actor.q, q)
+    # A target out of reach still fails, after the restarts.
+    far = PositionTarget(eff.link, eff.center, np.array([2.0, 0.0, 1.0]))
+    with pytest.raises(RuntimeError, match="no keyframe pose"):
+        solve_keyframe(actor, arm, [far])
 
 
 def test_a_drag_from_nearest_skips_the_nodes_behind_the_hand():
