@@ -1,6 +1,7 @@
 """The standing shorts (sim tier, slow): the shipped `shorts-standing` scenario (600
-triangles, 1-2 min here), played to its end, must put both legs through their leg
-tubes and the waistband at the waist. The `full` regression suite compares the same run
+triangles, 2-4 min here), played to its end, must put both legs through their leg
+tubes and the waistband at the waist, each foot aligned first with the waistband and
+then with its leg opening. The `full` regression suite compares the same run
 with `baselines/full/shorts-standing.json`.
 
 What "dressed" means for a leg is in :func:`assistdress.metrics.limb_dressed`: the stretch
@@ -51,10 +52,24 @@ def test_no_leg_is_in_before_its_foot_is_raised_over_the_waistband(shorts_run):
     m = shorts_run.metrics
     hist, times = m["history"], m["history"]["times"]
     actions = json.loads((shorts_run.folder / "actions.json").read_text())
-    aligns = {
-        a["description"].split("effector=")[1][:6]: a for a in actions if a["type"] == "align"
-    }
     for limb, foot in (("left_leg", "l_foot"), ("right_leg", "r_foot")):
-        start = aligns[foot]["start_time_s"]
+        start = _aligns(actions, foot)[0]["start_time_s"]  # with the waistband
         before = [f for f, t in zip(hist[limb], times, strict=True) if t <= start]
         assert max(before) < 0.1, (limb, max(before))
+
+
+def test_each_foot_aligns_with_the_waistband_then_comes_out_of_its_leg_opening(shorts_run):
+    # The paper's queue: each foot first with the waistband, then with its leg opening,
+    # the second crossing counted only with the foot going out of the leg.
+    actions = json.loads((shorts_run.folder / "actions.json").read_text())
+    for side, foot in (("left", "l_foot"), ("right", "r_foot")):
+        waist, opening = _aligns(actions, foot)
+        assert "feature=waistband" in waist["description"]
+        assert f"feature={side}_leg_opening" in opening["description"]
+        assert "outward=True" in opening["description"]
+        assert waist["status"] == opening["status"] == "done", (waist, opening)
+        assert opening["details"]["control_steps"] > 1  # the feedback steered it out
+
+
+def _aligns(actions, foot):
+    return [a for a in actions if a["type"] == "align" and f"effector={foot}" in a["description"]]
