@@ -54,6 +54,17 @@ def test_every_action_type_is_implemented():
         assert action_class(kind).__name__.lower() == kind
 
 
+def _play(action, ctx, actor) -> list[np.ndarray]:
+    """Step a started action to its end, the actor following its commands exactly."""
+    poses, done = [], False
+    while not done:
+        done = action.update(ctx)
+        actor.q = actor.target
+        poses.append(actor.q.copy())
+        ctx.time += ctx.control_dt
+    return poses
+
+
 def test_track_blends_a_drifted_pose_back_onto_the_reference_without_collisions(human):
     q0 = human.standing()
     motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, {"l_elbow": 1.2})])
@@ -62,12 +73,7 @@ def test_track_blends_a_drifted_pose_back_onto_the_reference_without_collisions(
     ctx = _ctx(actor)
     track = Track(_spec("track", duration_s=1.0, actors=None))
     track.start(ctx)
-    poses, done = [], False
-    while not done:
-        done = track.update(ctx)
-        actor.q = actor.target
-        poses.append(actor.q.copy())
-        ctx.time += ctx.control_dt
+    poses = _play(track, ctx, actor)
     np.testing.assert_allclose(poses[-1], motion.at(1.0), atol=1e-9)
     assert actor.clock == pytest.approx(1.0)
     steps = np.abs(np.diff(np.array(poses), axis=0)).max(axis=0)
@@ -89,12 +95,7 @@ def test_a_track_that_starts_with_a_hand_pressed_into_the_body_first_moves_clear
     track = Track(_spec("track", duration_s=1.0, actors=None))
     track.start(ctx)
     assert track.record.details["transitions"]["human"]["rrt"]
-    poses, done = [], False
-    while not done:
-        done = track.update(ctx)
-        actor.q = actor.target
-        poses.append(actor.q.copy())
-        ctx.time += ctx.control_dt
+    poses = _play(track, ctx, actor)
     np.testing.assert_allclose(poses[-1], motion.at(1.0), atol=1e-9)
     overlaps = [human.tree.penetration(q, human.collision_pairs) for q in poses]
     assert max(overlaps) <= start_overlap + 1e-9  # never further in
