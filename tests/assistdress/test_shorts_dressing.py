@@ -1,8 +1,8 @@
-"""The standing shorts (sim tier, slow): the shipped `shorts-standing` scenario (600
-triangles, 2-4 min here), played to its end, must put both legs through their leg
-tubes and the waistband at the waist, each foot aligned first with the waistband and
-then with its leg opening. The `full` regression suite compares the same run
-with `baselines/full/shorts-standing.json`.
+"""The standing shorts (sim tier, slow): the shipped `shorts-standing` scenario on a
+coarse mesh (asked for 300 triangles, 284; about 1.5 min here), played to its end, must put
+both legs through their leg tubes and the waistband at the waist, each foot aligned first
+with the waistband and then with its leg opening. The `full` regression suite runs the
+shipped resolution (592) against `baselines/full/shorts-standing.json`.
 
 What "dressed" means for a leg is in :func:`assistdress.metrics.limb_dressed`: the stretch
 of leg the tube covers when worn as cut is inside the tube, with the leg opening no higher
@@ -11,6 +11,7 @@ than where it sits worn.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import pytest
@@ -20,10 +21,14 @@ from assistdress.scenario import load_scenario
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
+# The shipped queue dresses 284 triangles too (96% / 92% of each tube's worn stretch).
+TRIANGLES = 300
+
 
 @pytest.fixture(scope="module")
 def shorts_run(tmp_path_factory):
     sc = load_scenario("shorts-standing")  # the shipped file, by name
+    sc = dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=TRIANGLES))
     return run_scenario(
         sc, video=False, quiet=True, folder=tmp_path_factory.mktemp("shorts") / "run"
     )
