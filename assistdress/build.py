@@ -471,7 +471,11 @@ def _garment(sc: Scenario, human: Human) -> tuple[Garment, dict]:
             raise _err(sc, "[garment].file", str(exc)) from None
     else:
         garment = make_garment(
-            g.kind, GarmentSizing.for_human(human), g.triangles, symmetric=g.symmetric
+            g.kind,
+            GarmentSizing.for_human(human),
+            g.triangles,
+            symmetric=g.symmetric,
+            even_sleeves=g.even_sleeves,
         )
     yaw = np.radians(sc.human.yaw_deg + g.yaw_deg)
     R = (

@@ -181,6 +181,7 @@ class GarmentSpec:
     roll_deg: float = 0.0
     pinned: tuple[str, ...] = ()  # features held fixed in the world from the start
     symmetric: bool = False  # generated robe/jacket/vest: mirror-symmetric triangulation
+    even_sleeves: bool = False  # generated robe/jacket: sleeve rings spaced by arc length
 
 
 @dataclass(frozen=True)
@@ -416,6 +417,13 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
             "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",
             symmetric,
         )
+    even_sleeves = g.get("even_sleeves", bool, False)
+    if even_sleeves and kind not in TORSO_KINDS:
+        raise g.err(
+            "even_sleeves",
+            "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",
+            even_sleeves,
+        )
     garment = GarmentSpec(
         kind=kind,
         file=(path.parent / gfile).resolve() if gfile else None,
@@ -427,6 +435,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         roll_deg=g.number("roll_deg", 0.0, -180, 180),
         pinned=tuple(pinned),
         symmetric=symmetric,
+        even_sleeves=even_sleeves,
     )
     g.done()
 

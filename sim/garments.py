@@ -215,11 +215,18 @@ def _hole_loop(hole, idx) -> np.ndarray:
 
 
 def _sleeve(
-    verts, loop, side: float, sz: GarmentSizing, st: TorsoStyle, h: float, mirror: bool = False
+    verts,
+    loop,
+    side: float,
+    sz: GarmentSizing,
+    st: TorsoStyle,
+    h: float,
+    mirror: bool = False,
+    even: bool = False,
 ):
     """Rings of a sleeve leaving the armhole ``loop``; returns new vertices and faces
     (``mirror``: quads split along the other diagonal, for the mirror image of a sleeve
-    whose loop runs the other way round)."""
+    whose loop runs the other way round; ``even``: see :func:`torso_garment`)."""
     ring0 = verts[loop]
     c0 = ring0.mean(axis=0)
     cd, sd = np.cos(st.sleeve_droop), np.sin(st.sleeve_droop)
@@ -229,6 +236,12 @@ def _sleeve(
     e2 = np.cross(s, e1)
     rel = ring0 - c0
     phi = np.arctan2(rel @ e2, rel @ e1)
+    if even:
+        # Round each ring at the loop's own arc length, winding the way its angles run.
+        seg = np.linalg.norm(np.roll(ring0, -1, axis=0) - ring0, axis=1)
+        arc = np.concatenate([[0.0], np.cumsum(seg)[:-1]]) / seg.sum()
+        turn = np.sign(np.sum(np.angle(np.exp(1j * np.diff(np.append(phi, phi[0]))))))
+        phi = phi[0] + turn * 2.0 * np.pi * arc
     length = st.sleeve_fraction * sz.arm_length
     r_start = np.mean(np.linalg.norm(rel - np.outer(rel @ s, s), axis=1))
     r_cuff = sz.forearm_radius + st.cuff_ease + 0.02
@@ -329,6 +342,7 @@ def torso_garment(
     sizing: GarmentSizing | None = None,
     target_triangles: int = 2000,
     symmetric: bool = False,
+    even_sleeves: bool = False,
 ) -> Garment:
     """A robe, jacket or vest: an open-front torso with optional sleeves.
 
@@ -339,6 +353,14 @@ def torso_garment(
     tuned on the default mesh), whose vertices are mirror-symmetric but whose diagonals are
     not (448 of a 1088-triangle robe's faces have a mirror image), so its sleeves shear and
     twist alike, not as mirrors.
+
+    ``even_sleeves``: space each sleeve ring's vertices round the sleeve by the armhole
+    loop's arc length. By default they sit at the angles the loop's vertices have seen
+    along the sleeve's axis, which bunch where the rectangular loop is seen edge-on: the
+    default 2124-triangle robe has 24 edges under a fifth of the median edge (the
+    shortest 7% of it), its 8480-triangle version 96 (3%), a 324-triangle jacket 0.7 mm
+    ones (0.7%), which also make its largest edge strain read 30x. Off by default: every
+    shipped scenario was tuned on the default mesh.
     """
     sz = sizing or GarmentSizing()
     # Area estimate at unit spacing, then choose the spacing that meets the target.
@@ -350,16 +372,20 @@ def torso_garment(
         r = 0.5 * (r_armhole + sz.forearm_radius + style.cuff_ease + 0.02)
         area += 2 * 2 * np.pi * r * style.sleeve_fraction * sz.arm_length
     h = _spacing(area, target_triangles)
-    g = _torso_garment(style, sz, h, symmetric)
+    g = _torso_garment(style, sz, h, symmetric, even_sleeves)
     if abs(g.n_triangles - target_triangles) > 0.1 * target_triangles:
         # The estimate missed (openings, rounding): one correction of the spacing.
         h *= float(np.sqrt(g.n_triangles / target_triangles))
-        g = _torso_garment(style, sz, h, symmetric)
+        g = _torso_garment(style, sz, h, symmetric, even_sleeves)
     return g
 
 
 def _torso_garment(
-    style: TorsoStyle, sz: GarmentSizing, h: float, symmetric: bool = False
+    style: TorsoStyle,
+    sz: GarmentSizing,
+    h: float,
+    symmetric: bool = False,
+    even_sleeves: bool = False,
 ) -> Garment:
     """A torso garment at grid spacing ``h`` (m)."""
     verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h, symmetric)
@@ -376,7 +402,9 @@ def _torso_garment(
         features[f"{label}_shoulder"] = Feature(f"{label}_shoulder", "patch", np.array(above))
         if style.sleeves:
             mirror = symmetric and side > 0  # the left sleeve as the right's mirror image
-            new, sf, cuff, sleeve_ids = _sleeve(verts, loop, side, sz, style, h, mirror)
+            new, sf, cuff, sleeve_ids = _sleeve(
+                verts, loop, side, sz, style, h, mirror, even_sleeves
+            )
             verts = np.concatenate([verts, new])
             all_faces.append(sf)
             features[f"{label}_cuff"] = Feature(f"{label}_cuff", "loop", cuff)
@@ -581,23 +609,27 @@ def make_garment(
     target_triangles: int = 2000,
     material: str | None = None,
     symmetric: bool = False,
+    even_sleeves: bool = False,
 ) -> Garment:
-    """Generate a garment by kind name (``symmetric``: robe, jacket and vest only, see
-    :func:`torso_garment`).
+    """Generate a garment by kind name (``symmetric``, ``even_sleeves``: robe, jacket and
+    vest only, see :func:`torso_garment`).
 
     Raises:
         KeyError: for an unknown kind, listing the known ones.
-        ValueError: ``symmetric`` for a garment that is not a torso garment.
+        ValueError: ``symmetric`` or ``even_sleeves`` for a garment that is not a torso
+            garment.
     """
     styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
     if symmetric and kind not in TORSO_KINDS:
         raise ValueError(f"symmetric triangulation is for robe, jacket and vest, not {kind!r}")
+    if even_sleeves and kind not in TORSO_KINDS:
+        raise ValueError(f"even_sleeves is for robe, jacket and vest, not {kind!r}")
     if kind == "shorts":
         g = shorts(sizing, target_triangles)
     elif kind == "sleeve":
         g = sleeve(target_triangles=target_triangles)
     elif kind in styles:
-        g = torso_garment(styles[kind], sizing, target_triangles, symmetric)
+        g = torso_garment(styles[kind], sizing, target_triangles, symmetric, even_sleeves)
     else:
         raise KeyError(
             f"unknown garment kind {kind!r}; expected one of: {', '.join(GARMENT_KINDS)}"

@@ -190,6 +190,11 @@ def test_unknown_keys(old, new, parts):
             'kind = "shorts"\nsymmetric = true',
             ["[garment].symmetric", "'robe', 'jacket' or 'vest'", "True"],
         ),
+        (
+            'kind = "robe"',
+            'kind = "shorts"\neven_sleeves = true',
+            ["[garment].even_sleeves", "'robe', 'jacket' or 'vest'", "True"],
+        ),
         ("[human]", "[human]\nposition = [1, 2, 3]", ["[human].position", "a list of 2 numbers"]),
         ("[human]", "[human]\nposition = 'here'", ["[human].position", "a list of 2 numbers"]),
         ("[scenario]", "simulation = 3\n[scenario]", ["simulation", "expected a table", "int"]),
@@ -688,6 +693,17 @@ def test_a_symmetric_garment_is_built_as_asked():
     want = make_garment("robe", GarmentSizing.for_human(Human()), 300, symmetric=True)
     np.testing.assert_array_equal(g.faces, want.faces)
     assert not parse(MINIMAL).garment.symmetric
+
+
+def test_even_sleeves_are_built_as_asked():
+    from humans import Human
+
+    sc = parse(replace('kind = "robe"', 'kind = "robe"\neven_sleeves = true'))
+    assert sc.garment.even_sleeves
+    g = build_models(sc).garment
+    want = make_garment("robe", GarmentSizing.for_human(Human()), 300, even_sleeves=True)
+    np.testing.assert_array_equal(g.vertices, want.vertices)
+    assert not parse(MINIMAL).garment.even_sleeves
 
 
 def test_a_near_robot_stands_a_hanger_off_the_robe_as_one_piece():

@@ -317,3 +317,39 @@ def test_a_symmetric_garment_is_triangulated_as_its_own_mirror_image(sizing, kin
 def test_symmetric_is_only_for_torso_garments(sizing):
     with pytest.raises(ValueError, match="robe, jacket and vest"):
         make_garment("shorts", sizing, 500, symmetric=True)
+
+
+def _edge_lengths(g):
+    e = np.concatenate([g.faces[:, [0, 1]], g.faces[:, [1, 2]], g.faces[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    return np.linalg.norm(g.vertices[e[:, 0]] - g.vertices[e[:, 1]], axis=1)
+
+
+@pytest.mark.parametrize(("kind", "target"), [("robe", 2000), ("robe", 8000), ("jacket", 600)])
+def test_even_sleeves_space_each_sleeve_ring_round_the_sleeve(sizing, kind, target):
+    plain = make_garment(kind, sizing, target)
+    even = make_garment(kind, sizing, target, even_sleeves=True)
+    validate_mesh(even.vertices, even.faces)
+    # The same mesh but for where the sleeve vertices sit round the sleeve.
+    np.testing.assert_array_equal(even.faces, plain.faces)
+    assert even.features.keys() == plain.features.keys()
+    for name, f in plain.features.items():
+        np.testing.assert_array_equal(even.features[name].vertices, f.vertices)
+    torso = plain.regions["torso"]
+    np.testing.assert_array_equal(even.vertices[torso], plain.vertices[torso])
+    # The default's angles bunch where the armhole is seen edge-on along the sleeve.
+    for g, shortest in ((plain, 0.1), (even, 0.3)):
+        lengths = _edge_lengths(g)
+        assert (lengths.min() < shortest * np.median(lengths)) == (g is plain)
+    for side in ("left", "right"):  # the cuff divided round as the armhole loop is
+        loop, cuff = (
+            even.vertices[even.features[f"{side}_{f}"].vertices] for f in ("armhole", "cuff")
+        )
+        ratio = [np.linalg.norm(np.roll(p, -1, axis=0) - p, axis=1) for p in (cuff, loop)]
+        ratio = ratio[0] / ratio[1]
+        assert ratio.max() < 1.02 * ratio.min()
+
+
+def test_even_sleeves_are_only_for_torso_garments(sizing):
+    with pytest.raises(ValueError, match="robe, jacket and vest"):
+        make_garment("shorts", sizing, 500, even_sleeves=True)
