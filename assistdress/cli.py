@@ -3,7 +3,7 @@
 assistdress run [SCENARIO] [--out DIR] [--no-video] [--gui] [--triangles N] [--seed N]
 assistdress check SCENARIO         parse and resolve a scenario without simulating
 assistdress list                   shipped scenarios and garment kinds
-assistdress garment KIND --out DIR [--triangles N]
+assistdress garment KIND --out DIR [--triangles N] [--symmetric] [--even-sleeves]
 assistdress hw dry-run|play ...    see ``assistdress hw --help``
 """
 
@@ -70,6 +70,14 @@ def _parser() -> argparse.ArgumentParser:
     gar.add_argument("--triangles", type=int, default=2000)
     gar.add_argument(
         "--height-m", type=float, default=1.75, help="height of the person it is cut for"
+    )
+    gar.add_argument(
+        "--symmetric", action="store_true", help="mirror-symmetric triangulation (torso kinds)"
+    )
+    gar.add_argument(
+        "--even-sleeves",
+        action="store_true",
+        help="sleeve rings spaced by the armhole's arc length (torso kinds)",
     )
     gar.set_defaults(func=cmd_garment)
 
@@ -190,9 +198,18 @@ def cmd_garment(args) -> int:
     from sim.garment import save_garment
     from sim.garments import GarmentSizing, make_garment
 
-    g = make_garment(
-        args.kind, GarmentSizing.for_human(Human(BodyShape(args.height_m))), args.triangles
-    )
+    sizing = GarmentSizing.for_human(Human(BodyShape(args.height_m)))
+    try:
+        g = make_garment(
+            args.kind,
+            sizing,
+            args.triangles,
+            symmetric=args.symmetric,
+            even_sleeves=args.even_sleeves,
+        )
+    except ValueError as exc:  # an option the kind does not take
+        print(f"assistdress: error: {exc}", file=sys.stderr)
+        return 2
     obj, side = save_garment(g, Path(args.out) / f"{g.name}.obj")
     print(
         json.dumps(

@@ -176,6 +176,23 @@ def test_cli_garment(tmp_path, capsys):
     assert {"left_sleeve", "right_sleeve", "torso"} == set(g.regions)
 
 
+def test_cli_garment_takes_the_mesh_options(tmp_path, capsys):
+    from humans import BodyShape, Human
+    from sim.garments import GarmentSizing, make_garment
+
+    args = ["garment", "jacket", "--out", str(tmp_path), "--triangles", "600"]
+    assert main([*args, "--even-sleeves", "--symmetric"]) == 0
+    written = json.loads(capsys.readouterr().out)
+    sizing = GarmentSizing.for_human(Human(BodyShape(1.75)))
+    want = make_garment("jacket", sizing, 600, symmetric=True, even_sleeves=True)
+    assert written["vertices"] == len(want.vertices)
+    obj = (tmp_path / "jacket.obj").read_text().splitlines()
+    v = np.array([[float(x) for x in ln.split()[1:4]] for ln in obj if ln.startswith("v ")])
+    np.testing.assert_allclose(v, want.vertices, atol=1e-5)
+    assert main(["garment", "shorts", "--out", str(tmp_path), "--even-sleeves"]) == 2
+    assert "even_sleeves is for robe, jacket and vest" in capsys.readouterr().err
+
+
 def test_cli_garment_unknown_kind(tmp_path, capsys):
     assert main(["garment", "cape", "--out", str(tmp_path)]) == 2
     assert "unknown garment kind 'cape'" in capsys.readouterr().err
