@@ -410,20 +410,15 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     tri = g.get("triangles", int, 2000, expected="an integer within 50..200000")
     if not 50 <= tri <= 200_000:
         raise g.err("triangles", "an integer within 50..200000", tri)
-    symmetric = g.get("symmetric", bool, False)
-    if symmetric and kind not in TORSO_KINDS:
-        raise g.err(
-            "symmetric",
-            "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",
-            symmetric,
-        )
-    even_sleeves = g.get("even_sleeves", bool, False)
-    if even_sleeves and kind not in TORSO_KINDS:
-        raise g.err(
-            "even_sleeves",
-            "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",
-            even_sleeves,
-        )
+    mesh = {}  # the generated torso garments' mesh options
+    for key in ("symmetric", "even_sleeves"):
+        mesh[key] = g.get(key, bool, False)
+        if mesh[key] and kind not in TORSO_KINDS:
+            raise g.err(
+                key,
+                "false unless kind is 'robe', 'jacket' or 'vest' (a generated torso garment)",
+                mesh[key],
+            )
     garment = GarmentSpec(
         kind=kind,
         file=(path.parent / gfile).resolve() if gfile else None,
@@ -434,8 +429,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         pitch_deg=g.number("pitch_deg", 0.0, -90, 90),
         roll_deg=g.number("roll_deg", 0.0, -180, 180),
         pinned=tuple(pinned),
-        symmetric=symmetric,
-        even_sleeves=even_sleeves,
+        **mesh,
     )
     g.done()
 

@@ -684,26 +684,17 @@ def test_a_robot_keyframe_names_grip_points_and_is_solved_clear_of_the_person():
     assert_names(error_of(person, build), "[motion].keyframes[1].points_m", "robot assistant")
 
 
-def test_a_symmetric_garment_is_built_as_asked():
+@pytest.mark.parametrize("option", ["symmetric", "even_sleeves"])
+def test_a_garment_mesh_option_is_built_as_asked(option):
     from humans import Human
 
-    sc = parse(replace('kind = "robe"', 'kind = "robe"\nsymmetric = true'))
-    assert sc.garment.symmetric
+    sc = parse(replace('kind = "robe"', f'kind = "robe"\n{option} = true'))
+    assert getattr(sc.garment, option)
     g = build_models(sc).garment
-    want = make_garment("robe", GarmentSizing.for_human(Human()), 300, symmetric=True)
+    want = make_garment("robe", GarmentSizing.for_human(Human()), 300, **{option: True})
     np.testing.assert_array_equal(g.faces, want.faces)
-    assert not parse(MINIMAL).garment.symmetric
-
-
-def test_even_sleeves_are_built_as_asked():
-    from humans import Human
-
-    sc = parse(replace('kind = "robe"', 'kind = "robe"\neven_sleeves = true'))
-    assert sc.garment.even_sleeves
-    g = build_models(sc).garment
-    want = make_garment("robe", GarmentSizing.for_human(Human()), 300, even_sleeves=True)
     np.testing.assert_array_equal(g.vertices, want.vertices)
-    assert not parse(MINIMAL).garment.even_sleeves
+    assert not getattr(parse(MINIMAL).garment, option)
 
 
 def test_a_near_robot_stands_a_hanger_off_the_robe_as_one_piece():
