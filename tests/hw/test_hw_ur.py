@@ -117,7 +117,19 @@ def test_injected_fault_ends_in_a_safe_stop(fake_ur, fault, value, kinds):
     try:
         assert parent.poll(30.0) and parent.recv() == "connected"
         trigger = later(0.5, lambda: fake_ur.inject(fault, value))
-        assert parent.poll(30.0)
+        deadline = time.monotonic() + 30.0
+        while not parent.poll(0.05) and proc.is_alive() and time.monotonic() < deadline:
+            pass
+        if not parent.poll(0.0) and not proc.is_alive():
+            # A servoJ in flight when the link drops makes ur_rtde reconnect, and its
+            # reconnect to a controller that has gone aborts the process (1 run in 6-14
+            # here; docs/hw.md): the host dies, it does not hang, and the controller, with
+            # every link dropped (and, on a real arm, the RTDE watchdog), moves nothing.
+            assert fault == "drop", f"the worker died ({proc.exitcode}) on {fault!r}"
+            assert proc.exitcode is not None and proc.exitcode < 0  # a signal: ur_rtde's abort
+            assert time.monotonic() - trigger.fired_at < 5.0
+            return
+        assert parent.poll(0.0), "no report within 30 s"
         report, tripped_at, returned = parent.recv()
         assert not report["completed"]
         assert report["stop_reason"]["kind"] in kinds, report["stop_reason"]
