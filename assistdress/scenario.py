@@ -181,7 +181,7 @@ class GarmentSpec:
     roll_deg: float = 0.0
     pinned: tuple[str, ...] = ()  # features held fixed in the world from the start
     symmetric: bool = False  # generated robe/jacket/vest: mirror-symmetric triangulation
-    even_sleeves: bool = False  # generated robe/jacket: sleeve rings spaced by arc length
+    even_sleeves: bool = False  # generated robe/jacket/vest: sleeve rings by arc length
 
 
 @dataclass(frozen=True)

@@ -620,10 +620,9 @@ def make_garment(
             garment.
     """
     styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
-    if symmetric and kind not in TORSO_KINDS:
-        raise ValueError(f"symmetric triangulation is for robe, jacket and vest, not {kind!r}")
-    if even_sleeves and kind not in TORSO_KINDS:
-        raise ValueError(f"even_sleeves is for robe, jacket and vest, not {kind!r}")
+    for name, on in (("symmetric triangulation", symmetric), ("even_sleeves", even_sleeves)):
+        if on and kind not in TORSO_KINDS:
+            raise ValueError(f"{name} is for robe, jacket and vest, not {kind!r}")
     if kind == "shorts":
         g = shorts(sizing, target_triangles)
     elif kind == "sleeve":

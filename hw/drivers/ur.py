@@ -237,11 +237,6 @@ class URDriver(ArmDriver):
             if not c.setWatchdog(self.watchdog_hz):
                 raise DriverError("the controller refused setWatchdog")
             self._watchdog_set = True
-        if not c.isConnected():
-            # ur_rtde answers a command on a lost link by reconnecting, and a reconnect to a
-            # controller that is gone aborted the process (the emulator's "drop", about 1 in
-            # 6 runs): never send on a link it has already marked lost.
-            raise DriverError("servoJ not sent: link lost")
         try:
             ok = c.servoJ(
                 list(map(float, q)), 0.0, 0.0, 1.0 / self._rate, self.lookahead_s, self.gain
@@ -268,8 +263,6 @@ class URDriver(ArmDriver):
             t0 = time.monotonic()
             scale = 1.0 - (k + 1) / steps
             q = q + v * scale * dt
-            if not c.isConnected():  # as in _send: no command on a lost link
-                return k
             c.servoJ(list(map(float, q)), 0.0, 0.0, dt, self.lookahead_s, self.gain)
             while time.monotonic() - t0 < dt:
                 pass

@@ -320,8 +320,7 @@ def test_symmetric_is_only_for_torso_garments(sizing):
 
 
 def _edge_lengths(g):
-    e = np.concatenate([g.faces[:, [0, 1]], g.faces[:, [1, 2]], g.faces[:, [2, 0]]])
-    e = np.unique(np.sort(e, axis=1), axis=0)
+    e = g.edges()
     return np.linalg.norm(g.vertices[e[:, 0]] - g.vertices[e[:, 1]], axis=1)
 
 
