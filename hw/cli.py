@@ -132,6 +132,21 @@ def _refuse(message: str) -> int:
     return EXIT_REFUSED
 
 
+def _play_ur(host: str, model, traj, monitor, envelope):
+    """Play on a UR controller from a process of its own (:mod:`hw.isolated`).
+
+    ur_rtde can abort its process when the link drops mid-command; this process outlives
+    it, stops the program through the dashboard and still writes the report.
+    """
+    from functools import partial
+
+    from hw.drivers.ur import URDriver, dashboard_stop
+    from hw.isolated import PlayJob, play_isolated
+
+    job = PlayJob(partial(URDriver, host, model.joint_names), traj, monitor, envelope)
+    return play_isolated(job, emergency_stop=partial(dashboard_stop, host))
+
+
 def run_dry_run(args: argparse.Namespace) -> int:
     """Handler of ``hw dry-run``."""
     from hw.play import PlayRefused, play
@@ -146,16 +161,10 @@ def run_dry_run(args: argparse.Namespace) -> int:
     q0 = traj.positions[0]
     try:
         if args.robot == "ur5e":
-            from hw.drivers.ur import URDriver
             from hw.emulators.fake_ur import FakeUR
 
             with FakeUR(q0) as _fake:
-                driver = URDriver("127.0.0.1", model.joint_names)
-                try:
-                    driver.connect(5.0)
-                    report = play(traj, driver, monitor, envelope)
-                finally:
-                    driver.close()
+                report = _play_ur("127.0.0.1", model, traj, monitor, envelope)
         else:
             from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
             from hw.emulators.dynamixel_chain import DynamixelChain
@@ -201,33 +210,34 @@ def run_play(args: argparse.Namespace) -> int:
         check_trajectory(traj, envelope)
     except (TrajectoryError, SafetyViolation) as exc:
         return _refuse(str(exc))
-    if args.robot == "ur5e":
-        if not args.host:
-            return _refuse("--robot ur5e needs --host")
-        from hw.drivers.ur import URDriver
+    from hw.drivers.base import DriverError
 
-        driver = URDriver(args.host, model.joint_names)
-    else:
-        if not args.port:
-            return _refuse(f"--robot {args.robot} needs --port")
-        from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
-
-        driver = DynamixelDriver(
-            args.port,
-            joints_for_model(model),
-            model.joint_names,
-            baudrate=args.baudrate,
-            rate_hz=model.controller_rate_hz,
-            max_velocity=model.max_velocity,
-            max_acceleration=model.max_acceleration,
-        )
+    if args.robot == "ur5e" and not args.host:
+        return _refuse("--robot ur5e needs --host")
+    if args.robot != "ur5e" and not args.port:
+        return _refuse(f"--robot {args.robot} needs --port")
     try:
-        driver.connect(5.0)
-        report = play(traj, driver, monitor, envelope)
-    except (SafetyViolation, PlayRefused) as exc:
+        if args.robot == "ur5e":
+            report = _play_ur(args.host, model, traj, monitor, envelope)
+        else:
+            from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
+
+            driver = DynamixelDriver(
+                args.port,
+                joints_for_model(model),
+                model.joint_names,
+                baudrate=args.baudrate,
+                rate_hz=model.controller_rate_hz,
+                max_velocity=model.max_velocity,
+                max_acceleration=model.max_acceleration,
+            )
+            try:
+                driver.connect(5.0)
+                report = play(traj, driver, monitor, envelope)
+            finally:
+                driver.close()
+    except (SafetyViolation, PlayRefused, DriverError) as exc:
         return _refuse(str(exc))
-    finally:
-        driver.close()
     return _finish(report, args, "play")
 
 

@@ -60,8 +60,9 @@ class StopReason:
 
     Attributes:
         kind: ``"disconnected"``, ``"stale_data"``, ``"tracking_error"``,
-            ``"protective_stop"``, ``"hardware_fault"``, ``"force_limit"`` or
-            ``"driver_error"``.
+            ``"protective_stop"``, ``"hardware_fault"``, ``"force_limit"``,
+            ``"driver_error"`` or ``"operator_stop"``; :func:`hw.isolated.play_isolated`
+            adds ``"driver_process_died"`` and ``"driver_process_hung"``.
         detail: a sentence for the report.
         cycle: the cycle at which it tripped.
         host_time_s: host ``time.monotonic()`` when it tripped.

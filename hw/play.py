@@ -79,13 +79,18 @@ class PlayReport:
                 "detail": self.stop.detail,
             },
             "stop_latency_s": self.stop_latency_s,
-            "tracking_max_rad": [float(v) for v in self.tracking_max_rad],
-            "tracking_rms_rad": [float(v) for v in self.tracking_rms_rad],
+            # None where not measured (a driver process that died took its log with it)
+            "tracking_max_rad": [_number(v) for v in self.tracking_max_rad],
+            "tracking_rms_rad": [_number(v) for v in self.tracking_rms_rad],
             "period_mean_s": self.period_mean_s,
             "period_jitter_s": self.period_jitter_s,
             "late_cycles": self.late_cycles,
             "margins": None if self.margins is None else self.margins.as_dict(),
         }
+
+
+def _number(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
 
 
 def _wait_until(deadline: float, clock: Callable[[], float]) -> None:
@@ -107,6 +112,8 @@ def play(
     approach: bool = False,
     settle_s: float = 0.2,
     clock: Callable[[], float] = time.monotonic,
+    progress: Callable[[int], None] | None = None,
+    cancel: Callable[[], bool] | None = None,
 ) -> PlayReport:
     """Play ``trajectory`` on a connected ``driver`` at its rate, stopping on any failed check.
 
@@ -116,6 +123,9 @@ def play(
     prepended and checked too). Each cycle: read the state, run the monitor, send the next
     target, wait for the next period. On a failed check the driver stops at once and the run
     ends; the driver and the monitor stay latched.
+
+    ``progress(samples_sent)`` is called after each sent sample; ``cancel()``, checked each
+    cycle, stops the run as a failed check would (``"operator_stop"``: decelerate, latch).
 
     Raises:
         SafetyViolation: the trajectory breaks the envelope (nothing was sent).
@@ -175,6 +185,8 @@ def play(
         try:
             last_state = driver.read_state()
             reason = monitor.check(last_state, commanded, clock())
+            if reason is None and cancel is not None and cancel():
+                reason = monitor.trip("operator_stop", "a stop was asked for (Ctrl-C)", clock())
         except Exception as exc:  # a driver that cannot read is a reason to stop
             reason = monitor.trip("driver_error", f"{type(exc).__name__}: {exc}", clock())
         if reason is not None:
@@ -197,6 +209,8 @@ def play(
             break
         commanded = target
         sent += int(k < n)
+        if progress is not None:
+            progress(sent)
     elapsed = clock() - t_start
     # Pair each measurement with the target sent in the previous cycle.
     err = np.abs(log_cmd[:rows] - log_meas[:rows])

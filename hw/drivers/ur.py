@@ -99,6 +99,37 @@ def probe_controller(host: str, timeout_s: float) -> str:
     return version
 
 
+def dashboard_stop(host: str, timeout_s: float = 1.0) -> StopOutcome:
+    """Stop the running program through the dashboard server, without ur_rtde.
+
+    For the process that outlives a dead driver process (:mod:`hw.isolated`): a plain
+    socket, bounded by ``timeout_s``. The controller answers ``Stopped`` when it stopped the
+    program; a controller that cannot be reached is reported, not raised.
+    """
+    t0 = time.monotonic()
+    try:
+        with socket.create_connection((host, DASHBOARD_PORT), timeout=timeout_s) as s:
+            s.settimeout(timeout_s)
+            f = s.makefile("rwb", buffering=0)
+            f.readline()  # the welcome line
+            s.sendall(b"stop\n")
+            answer = f.readline().decode(errors="replace").strip()
+    except OSError as exc:
+        return StopOutcome(
+            "dashboard stop",
+            False,
+            time.monotonic() - t0,
+            f"{host}:{DASHBOARD_PORT} could not be reached ({exc.strerror or exc}); the "
+            "controller's RTDE watchdog stops the program when the host falls silent",
+        )
+    return StopOutcome(
+        "dashboard stop",
+        answer.lower().startswith("stopped"),
+        time.monotonic() - t0,
+        f"the dashboard answered {answer!r}",
+    )
+
+
 def _bounded(fn: Callable[[], object], timeout_s: float) -> tuple[bool, object, threading.Thread]:
     """Run ``fn`` in a daemon thread; return (finished, result or exception, the thread)."""
     box: list = []

@@ -517,6 +517,9 @@ def _dashboard(ctl: _Controller, s: socket.socket, buf: bytearray, data: bytes) 
         key = cmd.lower()
         if key == "safetystatus" and ctl.protective:
             answer = "Safetystatus: PROTECTIVE_STOP"
+        elif key == "stop":  # stops the program, as PolyScope's dashboard does
+            ctl.end_program()
+            answer = "Stopped"
         elif key == "running":
             answer = f"Program running: {'true' if ctl.program_running else 'false'}"
         else:

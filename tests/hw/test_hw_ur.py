@@ -7,7 +7,7 @@ import threading
 import time
 
 import pytest
-from hw_helpers import later, smooth_move
+from hw_helpers import later, once_then, smooth_move
 
 from hw.drivers.base import ConnectTimeout, DriverError
 from hw.drivers.ur import URDriver, probe_controller
@@ -145,6 +145,37 @@ def test_injected_fault_ends_in_a_safe_stop(fake_ur, fault, value, kinds):
         if proc.is_alive():
             proc.kill()
             proc.join(2.0)
+
+
+@pytest.mark.parametrize("fault", ["drop", "protective_stop"])
+def test_the_cli_path_reports_a_fault_whatever_ur_rtde_does(fake_ur, ur5e, fault):
+    """The driver in its own process (hw.isolated): a report comes back, also on ur_rtde's abort."""
+    from functools import partial
+
+    from hw.drivers.ur import dashboard_stop
+    from hw.isolated import PlayJob, play_isolated
+
+    traj = smooth_move(ur5e, OFFSETS, duration_s=1.6)
+    job = PlayJob(
+        partial(URDriver, "127.0.0.1", ur5e.joint_names),
+        traj,
+        RunMonitor(MonitorConfig(max_data_age_s=0.25), ur5e.joint_names),
+        SafetyEnvelope.from_model(ur5e),
+    )
+    streaming = lambda: any(c == 11 for _, c in fake_ur.stats()["commands"])  # noqa: E731
+    trigger = once_then(streaming, 0.3, lambda: fake_ur.inject(fault))
+    report = play_isolated(job, emergency_stop=partial(dashboard_stop, "127.0.0.1", 0.5))
+    assert trigger.fired_at is not None
+    assert not report.completed
+    assert 0 < report.samples_sent < report.samples_planned
+    kind = report.stop_reason.kind
+    if fault == "drop":
+        assert kind in ("disconnected", "driver_error", "driver_process_died"), kind
+        assert report.stop_reason.host_time_s - trigger.fired_at < 5.0
+        if kind == "driver_process_died":  # the dashboard has gone with the links
+            assert report.stop.method == "dashboard stop" and not report.stop.confirmed
+    else:
+        assert kind == "protective_stop"
 
 
 def test_nothing_listening_fails_fast(ur5e):

@@ -1,0 +1,158 @@
+"""Playing from a process of its own: a driver that kills its process ends only the run."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+import time
+from functools import partial
+
+import numpy as np
+import pytest
+from hw_helpers import smooth_move
+
+from hw.drivers.base import ConnectTimeout, StopOutcome
+from hw.drivers.simulated import SimulatedArm
+from hw.drivers.ur import dashboard_stop
+from hw.isolated import PlayJob, play_isolated
+from hw.monitor import RunMonitor
+from hw.play import play
+from hw.safety import SafetyEnvelope
+
+OFFSETS = [0.3, 0.2, -0.2, 0.1, 0.1, 0.1]
+
+
+class DyingArm(SimulatedArm):
+    """Ends its own process by ``SIGKILL`` on the ``die_after``-th command (as ur_rtde can)."""
+
+    def __init__(self, *args, die_after: int, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.die_after = die_after
+
+    def _send(self, q: np.ndarray) -> None:
+        if self.commands_sent + 1 >= self.die_after:
+            os.kill(os.getpid(), signal.SIGKILL)
+        super()._send(q)
+
+
+class WedgedArm(SimulatedArm):
+    """Blocks forever inside the ``wedge_after``-th command."""
+
+    def __init__(self, *args, wedge_after: int, **kwargs) -> None:
+        super().__init__(*args, **kwargs)
+        self.wedge_after = wedge_after
+
+    def _send(self, q: np.ndarray) -> None:
+        if self.commands_sent + 1 >= self.wedge_after:
+            threading.Event().wait()
+        super()._send(q)
+
+
+class UnreachableArm(SimulatedArm):
+    def connect(self, timeout_s: float = 5.0) -> None:
+        raise ConnectTimeout(f"nobody answered in {timeout_s} s")
+
+
+def _job(ur5e, cls, duration_s=1.0, **kwargs) -> PlayJob:
+    traj = smooth_move(ur5e, OFFSETS, duration_s=duration_s)
+    make = partial(cls, ur5e.joint_names, ur5e.home, rate_hz=125.0, **kwargs)
+    return PlayJob(
+        make, traj, RunMonitor(joint_names=ur5e.joint_names), SafetyEnvelope.from_model(ur5e)
+    )
+
+
+class Recorder:
+    def __init__(self) -> None:
+        self.calls = 0
+
+    def __call__(self) -> StopOutcome:
+        self.calls += 1
+        return StopOutcome("test stop", True, 0.0, "recorded")
+
+
+def test_the_childs_report_comes_back(ur5e):
+    stop = Recorder()
+    report = play_isolated(_job(ur5e, SimulatedArm), emergency_stop=stop)
+    assert report.completed, report.stop_reason
+    assert report.samples_sent == report.samples_planned == 126
+    assert report.tracking_max_rad.max() < 0.05
+    assert stop.calls == 0
+
+
+def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e):
+    stop = Recorder()
+    report = play_isolated(_job(ur5e, DyingArm, die_after=40), emergency_stop=stop)
+    assert not report.completed
+    assert report.stop_reason.kind == "driver_process_died"
+    assert "SIGKILL" in report.stop_reason.detail
+    assert report.samples_sent == 39  # the 40th command never went out
+    assert report.samples_planned == 126
+    assert stop.calls == 1 and report.stop.method == "test stop"
+    assert report.stop_latency_s < 1.0
+    data = report.as_dict()  # what report.json holds: no NaN, the tracking is unknown
+    assert data["tracking_max_rad"] == [None] * 6
+    assert data["stop_reason"]["kind"] == "driver_process_died"
+
+
+def test_a_wedged_driver_is_killed_after_the_plan_and_its_slack(ur5e):
+    stop = Recorder()
+    t0 = time.monotonic()
+    report = play_isolated(_job(ur5e, WedgedArm, wedge_after=20), emergency_stop=stop, late_s=1.0)
+    took = time.monotonic() - t0
+    assert report.stop_reason.kind == "driver_process_hung"
+    assert report.samples_sent == 19
+    assert stop.calls == 1
+    assert took < 1.0 + 1.0 + 15.0  # plan + slack + a spawned child's start on a busy host
+
+
+def test_a_failed_connect_is_raised_in_the_parent(ur5e):
+    with pytest.raises(ConnectTimeout, match="nobody answered"):
+        play_isolated(_job(ur5e, UnreachableArm))
+
+
+def test_ctrl_c_stops_the_child_as_a_failed_check_would(ur5e):
+    job = _job(ur5e, SimulatedArm, duration_s=6.0)
+    stop = Recorder()
+    timer = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        report = play_isolated(job, emergency_stop=stop)
+    finally:
+        timer.cancel()
+    assert report.stop_reason.kind == "operator_stop"
+    assert report.samples_sent < report.samples_planned
+    assert report.stop is not None and report.stop.confirmed  # the child's own stop
+    assert stop.calls == 0  # no emergency stop: the child stopped the arm itself
+
+
+def test_cancel_stops_play_and_latches(ur5e):
+    arm = SimulatedArm(ur5e.joint_names, ur5e.home, rate_hz=125.0)
+    arm.connect()
+    traj = smooth_move(ur5e, OFFSETS, duration_s=1.0)
+    seen = []
+    report = play(
+        traj,
+        arm,
+        RunMonitor(joint_names=ur5e.joint_names),
+        SafetyEnvelope.from_model(ur5e),
+        progress=seen.append,
+        cancel=lambda: len(seen) >= 30,
+    )
+    assert report.stop_reason.kind == "operator_stop"
+    assert report.samples_sent == 30 and seen == list(range(1, 31))
+    assert arm.stopped
+
+
+@pytest.mark.hw
+@pytest.mark.serial
+def test_dashboard_stop_against_the_fake_controller_and_against_nothing(ur5e):
+    from hw.emulators.fake_ur import FakeUR
+
+    with FakeUR(ur5e.home) as _fake:
+        outcome = dashboard_stop("127.0.0.1")
+    assert outcome.confirmed, outcome
+    t0 = time.monotonic()
+    outcome = dashboard_stop("127.0.0.1", timeout_s=0.5)  # the fake has gone
+    assert not outcome.confirmed and "could not be reached" in outcome.detail
+    assert time.monotonic() - t0 < 1.0
