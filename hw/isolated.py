@@ -127,12 +127,24 @@ def play_isolated(
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
-    if message is not None and message[0] == "report":
+    if message is None or message == "overdue":
+        return _died_report(
+            job,
+            proc,
+            message == "overdue",
+            sent,
+            planned,
+            rate_hz,
+            started,
+            margins,
+            emergency_stop,
+        )
+    if message[0] == "report":
         proc.join(15.0)  # driver.close() is bounded; a wedged close is not the run's fault
         if proc.is_alive():
             proc.kill()
         return message[1]
-    if message is not None and message[0] == "error":
+    if message[0] == "error":
         proc.join(15.0)
         if proc.is_alive():
             proc.kill()
@@ -141,11 +153,12 @@ def play_isolated(
             raise PlayRefused(f"the safety envelope refused the run: {text}")
         cls = _RERAISED.get(name)
         raise cls(text) if cls is not None else DriverError(f"{name}: {text}")
-    return _died_report(job, proc, sent.value, planned, rate_hz, started, margins, emergency_stop)
+    raise AssertionError(f"unexpected message from the driver process: {message[0]!r}")
 
 
 def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s):
-    """Wait for the child's report or error; ``None`` if it died, hung or was interrupted twice."""
+    """Wait for the child's report or error: ``None`` if it died, ``"overdue"`` if it is late
+    or was interrupted twice."""
     deadline = time.monotonic() + job.connect_timeout_s + late_s
     rate_hz, started, planned = 0.0, time.monotonic(), 0
     while True:
@@ -153,7 +166,7 @@ def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s):
             cancel.set()  # the child decelerates and reports an operator stop
             deadline = min(deadline, interrupts[0] + stop_grace_s)
         if len(interrupts) > 1 or time.monotonic() > deadline:
-            return None, rate_hz, started, planned
+            return "overdue", rate_hz, started, planned
         try:
             if not reader.poll(0.05):
                 if not proc.is_alive() and not reader.poll(0.0):
@@ -171,32 +184,20 @@ def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s):
             deadline = min(deadline, interrupts[0] + stop_grace_s)
 
 
+def _signal_name(number: int) -> str:
+    try:
+        return signal.Signals(number).name
+    except ValueError:
+        return str(number)
+
+
 def _died_report(
-    job, proc, sent: int, planned: int, rate_hz: float, started: float, margins, emergency_stop
+    job, proc, overdue: bool, sent, planned, rate_hz, started, margins, emergency_stop
 ) -> PlayReport:
-    """Kill a child that is still there, send the emergency stop, and say what happened."""
+    """Stop the arm from here, end the child if it is still there, and say what happened."""
     detected = time.monotonic()
-    hung = proc.is_alive()
-    if hung:
-        proc.kill()
-    proc.join(5.0)
-    code = proc.exitcode
-    if hung:
-        kind, detail = (
-            "driver_process_hung",
-            f"the driver process stopped answering after {sent} samples and was killed",
-        )
-    else:
-        how = (
-            f"by signal {signal.Signals(-code).name}"
-            if code is not None and code < 0
-            else f"with exit code {code}"
-        )
-        kind, detail = (
-            "driver_process_died",
-            f"the driver process ended {how} after {sent} samples, without a report "
-            "(ur_rtde aborts its process when a link drops mid-command: docs/hw.md)",
-        )
+    if overdue:
+        proc.kill()  # before the stop, so that it cannot send anything after it
     if emergency_stop is None:
         outcome = StopOutcome("none", False, 0.0, "no emergency stop was given for this driver")
     else:
@@ -207,6 +208,26 @@ def _died_report(
             outcome = StopOutcome(
                 "failed", False, time.monotonic() - t0, f"{type(exc).__name__}: {exc}"
             )
+    stopped = time.monotonic()
+    n_sent = sent.value
+    # The pipe reads EOF while the kernel is still tearing the child down (an abort writes
+    # its core first): give a child that is going a moment before calling it hung.
+    proc.join(2.0)
+    if proc.is_alive():
+        overdue = True
+        proc.kill()
+        proc.join(5.0)
+    code = proc.exitcode
+    if overdue:
+        kind = "driver_process_hung"
+        detail = f"the driver process stopped answering after {n_sent} samples and was killed"
+    else:
+        how = f"by signal {_signal_name(-code)}" if code and code < 0 else f"with exit code {code}"
+        kind = "driver_process_died"
+        detail = (
+            f"the driver process ended {how} after {n_sent} samples, without a report "
+            "(ur_rtde aborts its process when a link drops mid-command: docs/hw.md)"
+        )
     names = job.trajectory.joint_names
     unmeasured = np.full(len(names), np.nan)  # the per-cycle log died with the child
     return PlayReport(
@@ -215,11 +236,11 @@ def _died_report(
         completed=False,
         rate_hz=rate_hz,
         samples_planned=planned,
-        samples_sent=sent,
+        samples_sent=n_sent,
         margins=margins,
-        stop_reason=StopReason(kind, detail, sent, detected),
+        stop_reason=StopReason(kind, detail, n_sent, detected),
         stop=outcome,
-        stop_latency_s=time.monotonic() - detected,
+        stop_latency_s=stopped - detected,
         tracking_max_rad=unmeasured,
         tracking_rms_rad=unmeasured,
         elapsed_s=detected - started,
