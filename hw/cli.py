@@ -147,9 +147,30 @@ def _play_ur(host: str, model, traj, monitor, envelope):
     return play_isolated(job, emergency_stop=partial(dashboard_stop, host))
 
 
+def _play_dynamixel(port, baudrate, model, traj, monitor, envelope, connect_timeout_s=5.0):
+    """Play on a Dynamixel chain, in this process (the SDK cannot take it down)."""
+    from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
+    from hw.play import play
+
+    driver = DynamixelDriver(
+        port,
+        joints_for_model(model),
+        model.joint_names,
+        baudrate=baudrate,
+        rate_hz=model.controller_rate_hz,
+        max_velocity=model.max_velocity,
+        max_acceleration=model.max_acceleration,
+    )
+    try:
+        driver.connect(connect_timeout_s)
+        return play(traj, driver, monitor, envelope)
+    finally:
+        driver.close()
+
+
 def run_dry_run(args: argparse.Namespace) -> int:
     """Handler of ``hw dry-run``."""
-    from hw.play import PlayRefused, play
+    from hw.play import PlayRefused
     from hw.safety import SafetyViolation, check_trajectory
     from hw.trajectory import TrajectoryError
 
@@ -166,26 +187,13 @@ def run_dry_run(args: argparse.Namespace) -> int:
             with FakeUR(q0) as _fake:
                 report = _play_ur("127.0.0.1", model, traj, monitor, envelope)
         else:
-            from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
+            from hw.drivers.dynamixel import joints_for_model
             from hw.emulators.dynamixel_chain import DynamixelChain
 
             joints = joints_for_model(model)
             ticks = {j.servo_id: j.to_ticks(v) for j, v in zip(joints, q0, strict=True)}
             with DynamixelChain(model.servo_ids, baudrate=1_000_000, initial_ticks=ticks) as chain:
-                driver = DynamixelDriver(
-                    chain.port,
-                    joints,
-                    model.joint_names,
-                    baudrate=1_000_000,
-                    rate_hz=model.controller_rate_hz,
-                    max_velocity=model.max_velocity,
-                    max_acceleration=model.max_acceleration,
-                )
-                try:
-                    driver.connect(2.0)
-                    report = play(traj, driver, monitor, envelope)
-                finally:
-                    driver.close()
+                report = _play_dynamixel(chain.port, 1_000_000, model, traj, monitor, envelope, 2.0)
     except (SafetyViolation, PlayRefused) as exc:
         return _refuse(str(exc))
     except (RuntimeError, TimeoutError) as exc:
@@ -201,7 +209,7 @@ def run_play(args: argparse.Namespace) -> int:
             f"this moves a real robot next to a person; rehearse with 'hw dry-run' first, then "
             f"add {CONFIRM_FLAG}"
         )
-    from hw.play import PlayRefused, play
+    from hw.play import PlayRefused
     from hw.safety import SafetyViolation, check_trajectory
     from hw.trajectory import TrajectoryError
 
@@ -220,22 +228,7 @@ def run_play(args: argparse.Namespace) -> int:
         if args.robot == "ur5e":
             report = _play_ur(args.host, model, traj, monitor, envelope)
         else:
-            from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
-
-            driver = DynamixelDriver(
-                args.port,
-                joints_for_model(model),
-                model.joint_names,
-                baudrate=args.baudrate,
-                rate_hz=model.controller_rate_hz,
-                max_velocity=model.max_velocity,
-                max_acceleration=model.max_acceleration,
-            )
-            try:
-                driver.connect(5.0)
-                report = play(traj, driver, monitor, envelope)
-            finally:
-                driver.close()
+            report = _play_dynamixel(args.port, args.baudrate, model, traj, monitor, envelope)
     except (SafetyViolation, PlayRefused, DriverError) as exc:
         return _refuse(str(exc))
     return _finish(report, args, "play")
