@@ -90,6 +90,31 @@ def add_hw_commands(subparsers: argparse._SubParsersAction) -> argparse.Argument
     return hw
 
 
+class _ProgressLine:
+    """``sent N/M samples`` on stderr: redrawn each second on a terminal, a line per 5 s off one."""
+
+    def __init__(self, stream=None) -> None:
+        self.stream = stream or sys.stderr
+        self.tty = getattr(self.stream, "isatty", lambda: False)()
+        self.every_s = 1.0 if self.tty else 5.0
+        self.last = time.monotonic()  # nothing for the first period: short runs stay quiet
+        self.shown = False
+
+    def __call__(self, sent: int, planned: int) -> None:
+        now = time.monotonic()
+        if now - self.last < self.every_s or planned <= 0:
+            return
+        self.last = now
+        text = f"playing: sent {sent}/{planned} samples ({sent / planned:.0%})"
+        self.stream.write("\r" + text if self.tty else text + "\n")
+        self.stream.flush()
+        self.shown = True
+
+    def done(self) -> None:
+        if self.shown and self.tty:
+            self.stream.write("\n")
+
+
 def _setup(args: argparse.Namespace):
     from hw.monitor import MonitorConfig, RunMonitor
     from hw.safety import CartesianLimits, SafetyEnvelope
@@ -144,13 +169,18 @@ def _play_ur(host: str, model, traj, monitor, envelope):
     from hw.isolated import PlayJob, play_isolated
 
     job = PlayJob(partial(URDriver, host, model.joint_names), traj, monitor, envelope)
-    return play_isolated(job, emergency_stop=partial(dashboard_stop, host))
+    line = _ProgressLine()
+    try:
+        return play_isolated(job, emergency_stop=partial(dashboard_stop, host), on_progress=line)
+    finally:
+        line.done()
 
 
 def _play_dynamixel(port, baudrate, model, traj, monitor, envelope, connect_timeout_s=5.0):
     """Play on a Dynamixel chain, in this process (the SDK cannot take it down)."""
     from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
     from hw.play import play
+    from hw.safety import resample
 
     driver = DynamixelDriver(
         port,
@@ -161,10 +191,13 @@ def _play_dynamixel(port, baudrate, model, traj, monitor, envelope, connect_time
         max_velocity=model.max_velocity,
         max_acceleration=model.max_acceleration,
     )
+    line = _ProgressLine()
     try:
         driver.connect(connect_timeout_s)
-        return play(traj, driver, monitor, envelope)
+        planned = resample(traj, driver.rate_hz, envelope).n_samples
+        return play(traj, driver, monitor, envelope, progress=lambda n: line(n, planned))
     finally:
+        line.done()
         driver.close()
 
 

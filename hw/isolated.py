@@ -86,6 +86,7 @@ def play_isolated(
     emergency_stop: Callable[[], StopOutcome] | None = None,
     stop_grace_s: float = 5.0,
     late_s: float = 30.0,
+    on_progress: Callable[[int, int], None] | None = None,
 ) -> PlayReport:
     """Run ``play`` in a spawned child and return its report, also when the child dies.
 
@@ -97,6 +98,8 @@ def play_isolated(
         stop_grace_s: how long a child asked to stop (Ctrl-C) may take to report.
         late_s: how long past its plan's end a child may run without reporting (connecting
             has ``connect_timeout_s`` plus as long).
+        on_progress: called about 20 times a second with (samples sent, samples planned)
+            once the child has connected.
 
     Returns:
         The child's report; or, when the child died without one, a report with
@@ -122,7 +125,7 @@ def play_isolated(
         proc.start()
         writer.close()  # the child holds the only writer: EOF on the reader means it is gone
         message, rate_hz, started, planned = _wait(
-            job, reader, proc, cancel, interrupts, stop_grace_s, late_s
+            job, reader, proc, cancel, interrupts, stop_grace_s, late_s, sent, on_progress
         )
     finally:
         if previous is not None:
@@ -156,7 +159,7 @@ def play_isolated(
     raise AssertionError(f"unexpected message from the driver process: {message[0]!r}")
 
 
-def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s):
+def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s, sent, on_progress):
     """Wait for the child's report or error: ``None`` if it died, ``"overdue"`` if it is late
     or was interrupted twice."""
     deadline = time.monotonic() + job.connect_timeout_s + late_s
@@ -167,6 +170,8 @@ def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s):
             deadline = min(deadline, interrupts[0] + stop_grace_s)
         if len(interrupts) > 1 or time.monotonic() > deadline:
             return "overdue", rate_hz, started, planned
+        if on_progress is not None and planned:
+            on_progress(sent.value, planned)
         try:
             if not reader.poll(0.05):
                 if not proc.is_alive() and not reader.poll(0.0):

@@ -92,6 +92,24 @@ def test_dry_run_ur5e_end_to_end(tmp_path, capsys):
     assert json.loads((out / "report.json").read_text())["rate_hz"] == 500.0
 
 
+def test_the_progress_line_off_a_terminal_is_one_line_per_period():
+    import io
+
+    from hw.cli import _ProgressLine
+
+    stream = io.StringIO()
+    line = _ProgressLine(stream)
+    line(10, 100)  # within the first period: a short run prints nothing
+    assert stream.getvalue() == ""
+    line.every_s = 0.0
+    line(50, 100)
+    line(100, 100)
+    line.done()
+    assert stream.getvalue() == (
+        "playing: sent 50/100 samples (50%)\nplaying: sent 100/100 samples (100%)\n"
+    )
+
+
 def test_importing_hw_loads_no_vendor_sdk():
     import subprocess
     import sys

@@ -73,11 +73,18 @@ class Recorder:
 
 def test_the_childs_report_comes_back(ur5e):
     stop = Recorder()
-    report = play_isolated(_job(ur5e, SimulatedArm), emergency_stop=stop)
+    seen = []
+    report = play_isolated(
+        _job(ur5e, SimulatedArm), emergency_stop=stop, on_progress=lambda *a: seen.append(a)
+    )
     assert report.completed, report.stop_reason
     assert report.samples_sent == report.samples_planned == 126
     assert report.tracking_max_rad.max() < 0.05
     assert stop.calls == 0
+    # progress while it played: (sent, planned), sent never going back
+    assert len(seen) > 5 and {p for _, p in seen} == {126}
+    sent = [n for n, _ in seen]
+    assert sent == sorted(sent) and 0 <= sent[0] < 126 and sent[-1] <= 126
 
 
 def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e):
