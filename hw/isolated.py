@@ -40,7 +40,8 @@ class PlayJob:
     Attributes:
         make_driver: builds the (unconnected) driver in the child: a class or a
             ``functools.partial``, so that it pickles.
-        trajectory, monitor, envelope: as :func:`hw.play.play` takes them.
+        trajectory, monitor, envelope: as :func:`hw.play.play` takes them (the child plays
+            with a copy of ``monitor``: a trip latches there, the report says so).
         connect_timeout_s: passed to ``driver.connect``.
         play_options: extra keyword arguments of :func:`hw.play.play` (``approach``, ...).
     """
