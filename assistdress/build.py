@@ -549,12 +549,6 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                 f"{where}.outward",
                 "needs 'side': the region the effector goes out of (e.g. side = \"torso\")",
             )
-        if act.get("through") and act.get("side") is None:
-            raise _err(
-                sc,
-                f"{where}.through",
-                "needs 'side': the region the effector pushes through the opening from",
-            )
         anchor = act.get("anchor")
         if anchor is not None and anchor not in set(m.human.tree.bodies):
             raise _err(sc, f"{where}.anchor", f"unknown body segment {anchor!r}")

@@ -39,7 +39,6 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "side": (str, False, None),
         "inside": (str, False, None),
         "outward": (bool, False, False),
-        "through": (bool, False, False),
         "time_limit_s": ((int, float), False, 6.0),
         "step_size_m": ((int, float), False, 0.01),
         "feedback": (bool, False, True),

@@ -54,19 +54,14 @@ def geodesic_field(ctx, feature: str, side: str | None, layer: str = "inner"):
     return ctx.fields[key]
 
 
-def goal_direction(
-    images, tie_m: float, through: np.ndarray | None = None
-) -> tuple[np.ndarray | None, float]:
+def goal_direction(images, tie_m: float) -> tuple[np.ndarray | None, float]:
     """Direction of the intermediate goal from a rendered cube map.
 
     The paper takes the brightest pixel (smallest geodesic distance). Close to an opening
     every pixel on its rim is (nearly) at distance zero, and picking one of them sends the
     hand into the rim; averaging the directions of all pixels within ``tie_m`` of the
     smallest distance points through the middle of the opening instead, and reduces to
-    the paper's choice when one spot is clearly best. When the rim surrounds the eye (the
-    effector sits in the opening) the directions cancel: the nearest pixel then sends the
-    effector into the rim, ``through`` (a unit vector, the opening's normal away from the
-    side it comes from) pushes it on through the opening instead.
+    the paper's choice when one spot is clearly best.
     """
     vals = images.values.reshape(-1)
     finite = np.isfinite(vals)
@@ -77,8 +72,8 @@ def goal_direction(
     dirs = images.directions.reshape(-1, 3)[near]
     mean = dirs.mean(axis=0)
     norm = float(np.linalg.norm(mean))
-    if norm < 0.2:  # the rim surrounds the eye
-        return (images.feedback().direction if through is None else through), best
+    if norm < 0.2:  # the rim surrounds the eye: go the nearest-pixel way
+        return images.feedback().direction, best
     return mean / norm, best
 
 
@@ -121,8 +116,6 @@ class Align(Action):
             self.active += spine
             weights[tree.indices(spine)] = 20.0
         self.outward = bool(self.param("outward", False))
-        self.through = bool(self.param("through", False))
-        self.pushes_through = 0
         side = self.param("side")
         self.side_ids = np.flatnonzero(ctx.garment.region(side)) if side else None
         inside = self.param("inside")
@@ -181,12 +174,7 @@ class Align(Action):
         if not self.feedback_on:
             return straight, float("nan")
         images = self.cube.render(p, cloth, ctx.garment.faces, self.field.inner, self.field.outer)
-        through = None
-        if self.through and self.side_ids is not None:
-            # away from the side region's centroid: the way through the opening
-            through = outward_normal(cloth[self.feature.vertices], cloth[self.side_ids])
-        d, dist = goal_direction(images, self.tie_m, through)
-        self.pushes_through += through is not None and d is through
+        d, dist = goal_direction(images, self.tie_m)
         if d is None:
             return straight, float("nan")
         return d, dist
@@ -245,7 +233,7 @@ class Align(Action):
             "crossings_outside": self.false_crossings,
             "feedback_ms_per_step": round(self.timing["feedback_ms"] / n, 3),
             "ik_ms_per_step": round(self.timing["ik_ms"] / n, 3),
-        } | ({"steps_pushing_through": self.pushes_through} if self.through else {})
+        }
 
 
 ACTION = Align

@@ -612,14 +612,13 @@ def test_a_garment_turns_by_roll_then_pitch_then_yaw_about_the_feet():
     )
 
 
-@pytest.mark.parametrize("key", ["outward", "through"])
-def test_an_outward_or_through_align_needs_the_region_it_starts_in(key):
+def test_an_outward_align_needs_the_region_it_goes_out_of():
     text = (
         MINIMAL
-        + f'[[actions]]\ntype = "align"\neffector = "l_hand"\nfeature = "left_armhole"\n{key} = true\n'
+        + '[[actions]]\ntype = "align"\neffector = "l_hand"\nfeature = "left_armhole"\noutward = true\n'
     )
-    assert_names(error_of(text, build), f"actions[1] (align).{key}", "needs 'side'")
-    build(text.replace(f"{key} = true", f'{key} = true\nside = "torso"'))
+    assert_names(error_of(text, build), "actions[1] (align).outward", "needs 'side'")
+    build(text.replace("outward = true", 'outward = true\nside = "torso"'))
 
 
 HANGER_ROBOT = """

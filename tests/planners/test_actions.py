@@ -126,25 +126,6 @@ def test_goal_direction_points_through_a_ring_of_equal_distances():
     assert dist == pytest.approx(0.001)
 
 
-def test_goal_direction_pushes_through_when_the_rim_surrounds_the_eye():
-    # In the opening: rim pixels all around at distance ~0, their directions cancel.
-    t = np.linspace(0, 2 * np.pi, 16, endpoint=False)
-    rim = np.stack([0.05 * np.ones_like(t), np.cos(t), np.sin(t)], axis=1)
-    rim[8:, 0] = -0.05  # the rim's pixels lie on both sides of the eye: no net way
-    rim /= np.linalg.norm(rim, axis=1, keepdims=True)
-    vals = np.full(16, 0.001)
-    vals[3] = 0.0  # one rim pixel a hair nearer: the paper's choice, into the rim
-    d, _ = goal_direction(_images(rim, vals), tie_m=0.02)
-    np.testing.assert_allclose(d, rim[3])
-    through = np.array([1.0, 0.0, 0.0])
-    d, dist = goal_direction(_images(rim, vals), tie_m=0.02, through=through)
-    assert d is through and dist == 0.0
-    # away from the opening, ``through`` changes nothing
-    far = np.eye(3)
-    d, _ = goal_direction(_images(far, np.array([0.3, 0.05, 0.4])), tie_m=0.02, through=through)
-    np.testing.assert_allclose(d, [0.0, 1.0, 0.0])
-
-
 def test_goal_direction_reduces_to_the_best_pixel_when_one_spot_wins():
     dirs = np.eye(3)
     d, dist = goal_direction(_images(dirs, np.array([0.3, 0.05, 0.4])), tie_m=0.02)
