@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import threading
@@ -87,7 +88,9 @@ def test_the_childs_report_comes_back(ur5e):
     assert sent == sorted(sent) and 0 <= sent[0] < 126 and sent[-1] <= 126
 
 
-def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e):
+def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e, tmp_path):
+    from hw.report import format_table, write_report
+
     stop = Recorder()
     report = play_isolated(_job(ur5e, DyingArm, die_after=40), emergency_stop=stop)
     assert not report.completed
@@ -97,9 +100,14 @@ def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e):
     assert report.samples_planned == 126
     assert stop.calls == 1 and report.stop.method == "test stop"
     assert report.stop_latency_s < 1.0
-    data = report.as_dict()  # what report.json holds: no NaN, the tracking is unknown
+    # what the CLI writes and prints: the tracking is unknown (null, not NaN, in the JSON)
+    paths = write_report(report, tmp_path)
+    data = json.loads(open(paths["json"]).read())
     assert data["tracking_max_rad"] == [None] * 6
     assert data["stop_reason"]["kind"] == "driver_process_died"
+    assert data["samples_sent"] == 39
+    assert os.path.getsize(paths["plot"]) > 1000
+    assert "STOPPED: driver_process_died" in format_table(report)
 
 
 def test_a_wedged_driver_is_killed_after_the_plan_and_its_slack(ur5e):
