@@ -232,7 +232,8 @@ def _died_report(
         kind = "driver_process_died"
         detail = (
             f"the driver process ended {how} after {n_sent} samples, without a report "
-            "(ur_rtde aborts its process when a link drops mid-command: docs/hw.md)"
+            "(ur_rtde aborts its process when a link drops mid-command; the connect watchdog "
+            "ends one stuck in a ur_rtde constructor: docs/hw.md)"
         )
     names = job.trajectory.joint_names
     unmeasured = np.full(len(names), np.nan)  # the per-cycle log died with the child
