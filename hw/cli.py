@@ -178,19 +178,11 @@ def _play_ur(host: str, model, traj, monitor, envelope):
 
 def _play_dynamixel(port, baudrate, model, traj, monitor, envelope, connect_timeout_s=5.0):
     """Play on a Dynamixel chain, in this process (the SDK cannot take it down)."""
-    from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
+    from hw.drivers.dynamixel import DynamixelDriver
     from hw.play import play
     from hw.safety import resample
 
-    driver = DynamixelDriver(
-        port,
-        joints_for_model(model),
-        model.joint_names,
-        baudrate=baudrate,
-        rate_hz=model.controller_rate_hz,
-        max_velocity=model.max_velocity,
-        max_acceleration=model.max_acceleration,
-    )
+    driver = DynamixelDriver.for_model(port, model, baudrate=baudrate)
     line = _ProgressLine()
     try:
         driver.connect(connect_timeout_s)

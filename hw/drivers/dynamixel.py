@@ -167,6 +167,22 @@ class DynamixelDriver(ArmDriver):
         self._last_state: ArmState | None = None
         self.tolerated_read_failures = 1
 
+    @classmethod
+    def for_model(cls, port: str, model, *, baudrate: int, **options) -> DynamixelDriver:
+        """The driver of a Dynamixel robot model: its servo ids (:func:`joints_for_model`),
+        joint names, controller rate and velocity / acceleration limits; ``options`` as the
+        constructor takes them (``watchdog_s``, ``stop_mode``)."""
+        return cls(
+            port,
+            joints_for_model(model),
+            model.joint_names,
+            baudrate=baudrate,
+            rate_hz=model.controller_rate_hz,
+            max_velocity=model.max_velocity,
+            max_acceleration=model.max_acceleration,
+            **options,
+        )
+
     @property
     def rate_hz(self) -> float:
         return self._rate_hz

@@ -28,16 +28,7 @@ def chain(omx):
 
 
 def _driver(chain, model, **kw):
-    d = DynamixelDriver(
-        chain.port,
-        joints_for_model(model),
-        model.joint_names,
-        baudrate=BAUD,
-        rate_hz=model.controller_rate_hz,
-        max_velocity=model.max_velocity,
-        max_acceleration=model.max_acceleration,
-        **kw,
-    )
+    d = DynamixelDriver.for_model(chain.port, model, baudrate=BAUD, **kw)
     d.connect(1.0)
     return d
 
