@@ -24,29 +24,25 @@ from hw.safety import SafetyEnvelope
 OFFSETS = [0.3, 0.2, -0.2, 0.1, 0.1, 0.1]
 
 
-class DyingArm(SimulatedArm):
-    """Ends its own process by ``SIGKILL`` on the ``die_after``-th command (as ur_rtde can)."""
+def _die() -> None:
+    os.kill(os.getpid(), signal.SIGKILL)
 
-    def __init__(self, *args, die_after: int, **kwargs) -> None:
+
+def _wedge() -> None:
+    threading.Event().wait()
+
+
+class MisbehavingArm(SimulatedArm):
+    """On its ``after``-th command, ends its own process by ``SIGKILL`` (as ur_rtde can:
+    ``how="die"``) or blocks inside the command forever (``how="wedge"``)."""
+
+    def __init__(self, *args, after: int, how: str, **kwargs) -> None:
         super().__init__(*args, **kwargs)
-        self.die_after = die_after
+        self.after, self.misbehave = after, {"die": _die, "wedge": _wedge}[how]
 
     def _send(self, q: np.ndarray) -> None:
-        if self.commands_sent + 1 >= self.die_after:
-            os.kill(os.getpid(), signal.SIGKILL)
-        super()._send(q)
-
-
-class WedgedArm(SimulatedArm):
-    """Blocks forever inside the ``wedge_after``-th command."""
-
-    def __init__(self, *args, wedge_after: int, **kwargs) -> None:
-        super().__init__(*args, **kwargs)
-        self.wedge_after = wedge_after
-
-    def _send(self, q: np.ndarray) -> None:
-        if self.commands_sent + 1 >= self.wedge_after:
-            threading.Event().wait()
+        if self.commands_sent + 1 >= self.after:
+            self.misbehave()
         super()._send(q)
 
 
@@ -92,7 +88,7 @@ def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e, tmp_path)
     from hw.report import format_table, write_report
 
     stop = Recorder()
-    report = play_isolated(_job(ur5e, DyingArm, die_after=40), emergency_stop=stop)
+    report = play_isolated(_job(ur5e, MisbehavingArm, after=40, how="die"), emergency_stop=stop)
     assert not report.completed
     assert report.stop_reason.kind == "driver_process_died"
     assert "SIGKILL" in report.stop_reason.detail
@@ -113,7 +109,9 @@ def test_a_driver_that_kills_its_process_ends_in_a_reported_stop(ur5e, tmp_path)
 def test_a_wedged_driver_is_killed_after_the_plan_and_its_slack(ur5e):
     stop = Recorder()
     t0 = time.monotonic()
-    report = play_isolated(_job(ur5e, WedgedArm, wedge_after=20), emergency_stop=stop, late_s=1.0)
+    report = play_isolated(
+        _job(ur5e, MisbehavingArm, after=20, how="wedge"), emergency_stop=stop, late_s=1.0
+    )
     took = time.monotonic() - t0
     assert report.stop_reason.kind == "driver_process_hung"
     assert report.samples_sent == 19
