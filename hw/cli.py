@@ -180,14 +180,12 @@ def _play_dynamixel(port, baudrate, model, traj, monitor, envelope, connect_time
     """Play on a Dynamixel chain, in this process (the SDK cannot take it down)."""
     from hw.drivers.dynamixel import DynamixelDriver
     from hw.play import play
-    from hw.safety import resample
 
     driver = DynamixelDriver.for_model(port, model, baudrate=baudrate)
     line = _ProgressLine()
     try:
         driver.connect(connect_timeout_s)
-        planned = resample(traj, driver.rate_hz, envelope).n_samples
-        return play(traj, driver, monitor, envelope, progress=lambda n: line(n, planned))
+        return play(traj, driver, monitor, envelope, progress=line)
     finally:
         line.done()
         driver.close()

@@ -26,7 +26,7 @@ import numpy as np
 from hw.drivers.base import ArmDriver, ConnectTimeout, DriverError, StopOutcome
 from hw.monitor import RunMonitor, StopReason
 from hw.play import PlayRefused, PlayReport, play
-from hw.safety import SafetyEnvelope, SafetyViolation, check_trajectory, resample
+from hw.safety import SafetyEnvelope, SafetyViolation, check_trajectory
 from hw.trajectory import Trajectory
 
 #: Exceptions the child re-raises in the parent under their own class (by name).
@@ -54,7 +54,7 @@ class PlayJob:
     play_options: dict = field(default_factory=dict)
 
 
-def _child(job: PlayJob, conn, sent, cancel) -> None:  # runs in the spawned process
+def _child(job: PlayJob, conn, counts, cancel) -> None:  # runs in the spawned process
     # Ctrl-C reaches the whole process group; the parent turns it into ``cancel``.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     driver = job.make_driver()
@@ -62,8 +62,8 @@ def _child(job: PlayJob, conn, sent, cancel) -> None:  # runs in the spawned pro
         driver.connect(job.connect_timeout_s)
         conn.send(("connected", driver.rate_hz, time.monotonic()))
 
-        def progress(n: int) -> None:
-            sent.value = n
+        def progress(sent: int, planned: int) -> None:
+            counts[0], counts[1] = sent, planned
 
         report = play(
             job.trajectory,
@@ -112,12 +112,11 @@ def play_isolated(
             the run (nothing sent), re-raised here; another exception type arrives as
             :class:`DriverError` naming it.
     """
-    margins = check_trajectory(job.trajectory, job.envelope)
     ctx = mp.get_context("spawn")
     reader, writer = ctx.Pipe(duplex=False)
-    sent = ctx.Value("i", 0, lock=False)
+    counts = ctx.Array("i", 2, lock=False)  # samples sent, samples planned (the child's plan)
     cancel = ctx.Event()
-    proc = ctx.Process(target=_child, args=(job, writer, sent, cancel), daemon=True)
+    proc = ctx.Process(target=_child, args=(job, writer, counts, cancel), daemon=True)
     interrupts: list[float] = []
     previous = None
     if threading.current_thread() is threading.main_thread():
@@ -125,23 +124,15 @@ def play_isolated(
     try:
         proc.start()
         writer.close()  # the child holds the only writer: EOF on the reader means it is gone
-        message, rate_hz, started, planned = _wait(
-            job, reader, proc, cancel, interrupts, stop_grace_s, late_s, sent, on_progress
+        message, rate_hz, started = _wait(
+            job, reader, proc, cancel, interrupts, stop_grace_s, late_s, counts, on_progress
         )
     finally:
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
     if message is None or message == "overdue":
         return _died_report(
-            job,
-            proc,
-            message == "overdue",
-            sent,
-            planned,
-            rate_hz,
-            started,
-            margins,
-            emergency_stop,
+            job, proc, message == "overdue", counts, rate_hz, started, emergency_stop
         )
     if message[0] == "report":
         proc.join(15.0)  # driver.close() is bounded; a wedged close is not the run's fault
@@ -160,34 +151,36 @@ def play_isolated(
     raise AssertionError(f"unexpected message from the driver process: {message[0]!r}")
 
 
-def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s, sent, on_progress):
+def _wait(job, reader, proc, cancel, interrupts, stop_grace_s, late_s, counts, on_progress):
     """Wait for the child's report or error: ``None`` if it died, ``"overdue"`` if it is late
-    or was interrupted twice."""
+    or was interrupted twice. The plan's length comes from the child (``counts[1]``): the
+    parent does not resample the trajectory again while the child streams."""
     deadline = time.monotonic() + job.connect_timeout_s + late_s
     rate_hz, started, planned = 0.0, time.monotonic(), 0
     while True:
         if interrupts and not cancel.is_set():
             cancel.set()  # the child decelerates and reports an operator stop
             deadline = min(deadline, interrupts[0] + stop_grace_s)
+        if rate_hz and counts[1] != planned:  # the plan is known: its end, then the slack
+            planned = counts[1]
+            deadline = started + planned / rate_hz + late_s
+            if cancel.is_set():
+                deadline = min(deadline, interrupts[0] + stop_grace_s)
         if len(interrupts) > 1 or time.monotonic() > deadline:
-            return "overdue", rate_hz, started, planned
+            return "overdue", rate_hz, started
         if on_progress is not None and planned:
-            on_progress(sent.value, planned)
+            on_progress(counts[0], planned)
         try:
             if not reader.poll(0.05):
                 if not proc.is_alive() and not reader.poll(0.0):
-                    return None, rate_hz, started, planned
+                    return None, rate_hz, started
                 continue
             message = reader.recv()
         except (EOFError, OSError):
-            return None, rate_hz, started, planned
+            return None, rate_hz, started
         if message[0] != "connected":
-            return message, rate_hz, started, planned
+            return message, rate_hz, started
         rate_hz, started = message[1], message[2]
-        planned = resample(job.trajectory, rate_hz, job.envelope).n_samples
-        deadline = started + planned / rate_hz + late_s
-        if cancel.is_set():
-            deadline = min(deadline, interrupts[0] + stop_grace_s)
 
 
 def _signal_name(number: int) -> str:
@@ -197,9 +190,7 @@ def _signal_name(number: int) -> str:
         return str(number)
 
 
-def _died_report(
-    job, proc, overdue: bool, sent, planned, rate_hz, started, margins, emergency_stop
-) -> PlayReport:
+def _died_report(job, proc, overdue: bool, counts, rate_hz, started, emergency_stop) -> PlayReport:
     """Stop the arm from here, end the child if it is still there, and say what happened."""
     detected = time.monotonic()
     if overdue:
@@ -215,7 +206,7 @@ def _died_report(
                 "failed", False, time.monotonic() - t0, f"{type(exc).__name__}: {exc}"
             )
     stopped = time.monotonic()
-    n_sent = sent.value
+    n_sent, planned = counts[0], counts[1]
     # The pipe reads EOF while the kernel is still tearing the child down (an abort writes
     # its core first): give a child that is going a moment before calling it hung.
     proc.join(2.0)
@@ -244,7 +235,7 @@ def _died_report(
         rate_hz=rate_hz,
         samples_planned=planned,
         samples_sent=n_sent,
-        margins=margins,
+        margins=check_trajectory(job.trajectory, job.envelope),  # checked before it ran
         stop_reason=StopReason(kind, detail, n_sent, detected),
         stop=outcome,
         stop_latency_s=stopped - detected,

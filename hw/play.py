@@ -112,7 +112,7 @@ def play(
     approach: bool = False,
     settle_s: float = 0.2,
     clock: Callable[[], float] = time.monotonic,
-    progress: Callable[[int], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
     cancel: Callable[[], bool] | None = None,
 ) -> PlayReport:
     """Play ``trajectory`` on a connected ``driver`` at its rate, stopping on any failed check.
@@ -124,7 +124,7 @@ def play(
     target, wait for the next period. On a failed check the driver stops at once and the run
     ends; the driver and the monitor stay latched.
 
-    ``progress(samples_sent)`` is called after each sent sample; ``cancel()``, checked each
+    ``progress(samples_sent, samples_planned)`` is called after each sent sample; ``cancel()``, checked each
     cycle, stops the run as a failed check would (``"operator_stop"``: decelerate, latch).
 
     Raises:
@@ -210,7 +210,7 @@ def play(
         commanded = target
         sent += int(k < n)
         if progress is not None:
-            progress(sent)
+            progress(sent, n)
     elapsed = clock() - t_start
     # Pair each measurement with the target sent in the previous cycle.
     err = np.abs(log_cmd[:rows] - log_meas[:rows])

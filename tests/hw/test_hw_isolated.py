@@ -149,7 +149,7 @@ def test_cancel_stops_play_and_latches(ur5e):
         arm,
         RunMonitor(joint_names=ur5e.joint_names),
         SafetyEnvelope.from_model(ur5e),
-        progress=seen.append,
+        progress=lambda sent, planned: seen.append(sent),
         cancel=lambda: len(seen) >= 30,
     )
     assert report.stop_reason.kind == "operator_stop"
