@@ -476,6 +476,7 @@ def _garment(sc: Scenario, human: Human) -> tuple[Garment, dict]:
             g.triangles,
             symmetric=g.symmetric,
             even_sleeves=g.even_sleeves,
+            fixed_armholes=g.fixed_armholes,
         )
     yaw = np.radians(sc.human.yaw_deg + g.yaw_deg)
     R = (

@@ -4,6 +4,7 @@ assistdress run [SCENARIO] [--out DIR] [--no-video] [--gui] [--triangles N] [--s
 assistdress check SCENARIO         parse and resolve a scenario without simulating
 assistdress list                   shipped scenarios and garment kinds
 assistdress garment KIND --out DIR [--triangles N] [--symmetric] [--even-sleeves]
+    [--fixed-armholes]
 assistdress hw dry-run|play ...    see ``assistdress hw --help``
 """
 
@@ -78,6 +79,11 @@ def _parser() -> argparse.ArgumentParser:
         "--even-sleeves",
         action="store_true",
         help="sleeve rings spaced by the armhole's arc length (torso kinds)",
+    )
+    gar.add_argument(
+        "--fixed-armholes",
+        action="store_true",
+        help="armholes on grid lines: the same rectangle at every resolution (torso kinds)",
     )
     gar.set_defaults(func=cmd_garment)
 
@@ -206,6 +212,7 @@ def cmd_garment(args) -> int:
             args.triangles,
             symmetric=args.symmetric,
             even_sleeves=args.even_sleeves,
+            fixed_armholes=args.fixed_armholes,
         )
     except ValueError as exc:  # an option the kind does not take
         print(f"assistdress: error: {exc}", file=sys.stderr)

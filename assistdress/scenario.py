@@ -182,6 +182,7 @@ class GarmentSpec:
     pinned: tuple[str, ...] = ()  # features held fixed in the world from the start
     symmetric: bool = False  # generated robe/jacket/vest: mirror-symmetric triangulation
     even_sleeves: bool = False  # generated robe/jacket/vest: sleeve rings by arc length
+    fixed_armholes: bool = False  # generated robe/jacket/vest: armholes on grid lines
 
 
 @dataclass(frozen=True)
@@ -411,7 +412,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     if not 50 <= tri <= 200_000:
         raise g.err("triangles", "an integer within 50..200000", tri)
     mesh = {}  # the generated torso garments' mesh options
-    for key in ("symmetric", "even_sleeves"):
+    for key in ("symmetric", "even_sleeves", "fixed_armholes"):
         mesh[key] = g.get(key, bool, False)
         if mesh[key] and kind not in TORSO_KINDS:
             raise g.err(

@@ -133,9 +133,74 @@ def _grid_index(n_theta: int):
     return lambda i, j: j * (n_theta + 1) + i
 
 
-def _torso(sz: GarmentSizing, st: TorsoStyle, h: float, symmetric: bool = False):
-    """Torso grid vertices, faces, and index ranges of the two armholes (``symmetric``: see
-    :func:`torso_garment`)."""
+# ``fixed_armholes``: each armhole's top edge this far below the shoulder line, and its
+# front edge this far round from the open front (rad). Both are where the 1324-triangle
+# robe's grid happens to put them (top 1.385 m, front edge at 78 deg for a 1.75 m person),
+# the resolution the UR5e valet was tuned at.
+FIXED_ARMHOLE_DROP_M = 0.06
+FIXED_ARMHOLE_FRONT_RAD = 0.32
+
+
+def _pieces(edges: list[float], lengths: list[float], h: float, least: list[int]) -> np.ndarray:
+    """Grid coordinates that run through every value of ``edges``: each interval split into
+    as many equal steps as its ``lengths`` (m) holds steps of ``h``, at least ``least``."""
+    out = [np.array([edges[0]])]
+    for lo, hi, length, n_min in zip(edges[:-1], edges[1:], lengths, least, strict=True):
+        n = max(n_min, int(round(length / h)))
+        out.append(np.linspace(lo, hi, n + 1)[1:])
+    return np.concatenate(out)
+
+
+def _fixed_armhole_grid(sz: GarmentSizing, st: TorsoStyle, h: float, z0: float, z1: float):
+    """Rows and columns that put both armholes' edges on grid lines: the same rectangle at
+    every resolution. Returns (z, theta, holes)."""
+    z_top = sz.shoulder_z - FIXED_ARMHOLE_DROP_M
+    z_bottom = z_top - st.armhole_depth
+    if not z0 < z_bottom:
+        raise ValueError(f"{st.name}: the armhole reaches below the hem")
+    z = _pieces(
+        [z0, z_bottom, z_top, z1], [z_bottom - z0, st.armhole_depth, z1 - z_top], h, [1, 2, 1]
+    )
+    a = sz.chest_half_depth + st.ease
+    b = sz.chest_half_width + st.ease
+    g = st.front_gap
+    half = st.armhole_width / (2 * a)
+    t_front = max(np.pi / 2 - half, g + FIXED_ARMHOLE_FRONT_RAD)
+    t_back = t_front + 2 * half
+    if not t_back < np.pi - 0.05:
+        raise ValueError(f"{st.name}: the armhole reaches the back's middle")
+
+    def arc(lo: float, hi: float) -> float:
+        t = np.linspace(lo, hi, 64)
+        p = np.stack([a * np.cos(t), b * np.sin(t)], axis=1)
+        return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+
+    # The left half (y > 0), then its mirror image: an even column count, mirrored columns.
+    left = _pieces(
+        [g, t_front, t_back, np.pi],
+        [arc(g, t_front), arc(t_front, t_back), arc(t_back, np.pi)],
+        h,
+        [1, 2, 1],
+    )
+    theta = np.concatenate([left, 2 * np.pi - left[::-1][1:]])
+    n_theta = len(theta) - 1
+    i_lo = int(np.searchsorted(left, t_front - 1e-9))
+    i_hi = int(np.searchsorted(left, t_back - 1e-9))
+    j_lo = int(np.searchsorted(z, z_bottom - 1e-9))
+    j_hi = int(np.searchsorted(z, z_top - 1e-9))
+    holes = [(i_lo, i_hi, j_lo, j_hi), (n_theta - i_hi, n_theta - i_lo, j_lo, j_hi)]
+    return z, theta, holes
+
+
+def _torso(
+    sz: GarmentSizing,
+    st: TorsoStyle,
+    h: float,
+    symmetric: bool = False,
+    fixed_armholes: bool = False,
+):
+    """Torso grid vertices, faces, and index ranges of the two armholes (``symmetric``,
+    ``fixed_armholes``: see :func:`torso_garment`)."""
     z0 = sz.hip_z + st.hem_z_offset
     z1 = sz.neck_z
     a_body = sz.chest_half_depth + st.ease
@@ -156,6 +221,10 @@ def _torso(sz: GarmentSizing, st: TorsoStyle, h: float, symmetric: bool = False)
     n_z = max(4, int(round((z1 - z0) / h)))
     theta = np.linspace(g, 2 * np.pi - g, n_theta + 1)
     z = np.linspace(z0, z1, n_z + 1)
+    fixed = fixed_armholes and (st.sleeves or st.name == "vest")
+    if fixed:
+        z, theta, fixed_holes = _fixed_armhole_grid(sz, st, h, z0, z1)
+        n_theta, n_z = len(theta) - 1, len(z) - 1
     idx = _grid_index(n_theta)
     verts = np.zeros(((n_theta + 1) * (n_z + 1), 3))
     for j, zj in enumerate(z):
@@ -164,7 +233,9 @@ def _torso(sz: GarmentSizing, st: TorsoStyle, h: float, symmetric: bool = False)
             [a * np.cos(theta), b * np.sin(theta), np.full(n_theta + 1, zj)], axis=1
         )
     holes = []
-    if st.sleeves or st.name == "vest":
+    if fixed:
+        holes = fixed_holes
+    elif st.sleeves or st.name == "vest":
         # The top stays below where the torso narrows toward the neck (shoulder - 3 cm):
         # a top row inside the taper pinched the opening out of its plane. The bottom is
         # rounded down, so that the opening is at least armhole_depth - 2 cm deep.
@@ -343,6 +414,7 @@ def torso_garment(
     target_triangles: int = 2000,
     symmetric: bool = False,
     even_sleeves: bool = False,
+    fixed_armholes: bool = False,
 ) -> Garment:
     """A robe, jacket or vest: an open-front torso with optional sleeves.
 
@@ -361,6 +433,17 @@ def torso_garment(
     shortest 7% of it), its 8480-triangle version 96 (3%), a 324-triangle jacket 0.7 mm
     ones (0.7%), which also make its largest edge strain read 30x. Off by default: every
     shipped scenario was tuned on the default mesh.
+
+    ``fixed_armholes``: lay the torso's rows and columns so that both armholes' edges fall
+    on grid lines (each stretch between them evenly divided), so that the armhole is the
+    same rectangle at every resolution: its top :data:`FIXED_ARMHOLE_DROP_M` below the
+    shoulder line, ``armhole_depth`` deep, ``armhole_width`` wide, its front edge
+    :data:`FIXED_ARMHOLE_FRONT_RAD` from the open front. By default a uniform grid rounds the
+    edges to its lines, which moves the armhole with the resolution: for a 1.75 m person
+    the robe's armhole top lies at 1.39 m at 320 triangles, 1.34 m at 636, 1.385 m at 1324,
+    1.41 m at 2080, and its centroid 7 cm further back at 320 than at 8572, so that a
+    queue whose grips and reaches were tuned at one resolution meets its armholes elsewhere
+    at another. Its columns always mirror (an even count).
     """
     sz = sizing or GarmentSizing()
     # Area estimate at unit spacing, then choose the spacing that meets the target.
@@ -372,11 +455,11 @@ def torso_garment(
         r = 0.5 * (r_armhole + sz.forearm_radius + style.cuff_ease + 0.02)
         area += 2 * 2 * np.pi * r * style.sleeve_fraction * sz.arm_length
     h = _spacing(area, target_triangles)
-    g = _torso_garment(style, sz, h, symmetric, even_sleeves)
+    g = _torso_garment(style, sz, h, symmetric, even_sleeves, fixed_armholes)
     if abs(g.n_triangles - target_triangles) > 0.1 * target_triangles:
         # The estimate missed (openings, rounding): one correction of the spacing.
         h *= float(np.sqrt(g.n_triangles / target_triangles))
-        g = _torso_garment(style, sz, h, symmetric, even_sleeves)
+        g = _torso_garment(style, sz, h, symmetric, even_sleeves, fixed_armholes)
     return g
 
 
@@ -386,9 +469,10 @@ def _torso_garment(
     h: float,
     symmetric: bool = False,
     even_sleeves: bool = False,
+    fixed_armholes: bool = False,
 ) -> Garment:
     """A torso garment at grid spacing ``h`` (m)."""
-    verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h, symmetric)
+    verts, faces, holes, idx, n_theta, n_z, theta = _torso(sz, style, h, symmetric, fixed_armholes)
     n_torso = len(verts)
     features: dict[str, Feature] = {}
     regions: dict[str, np.ndarray] = {}
@@ -610,9 +694,10 @@ def make_garment(
     material: str | None = None,
     symmetric: bool = False,
     even_sleeves: bool = False,
+    fixed_armholes: bool = False,
 ) -> Garment:
-    """Generate a garment by kind name (``symmetric``, ``even_sleeves``: robe, jacket and
-    vest only, see :func:`torso_garment`).
+    """Generate a garment by kind name (``symmetric``, ``even_sleeves``, ``fixed_armholes``:
+    robe, jacket and vest only, see :func:`torso_garment`).
 
     Raises:
         KeyError: for an unknown kind, listing the known ones.
@@ -620,7 +705,12 @@ def make_garment(
             garment.
     """
     styles = {"robe": ROBE, "jacket": JACKET, "vest": VEST}
-    for name, on in (("symmetric triangulation", symmetric), ("even_sleeves", even_sleeves)):
+    options = (
+        ("symmetric triangulation", symmetric),
+        ("even_sleeves", even_sleeves),
+        ("fixed_armholes", fixed_armholes),
+    )
+    for name, on in options:
         if on and kind not in TORSO_KINDS:
             raise ValueError(f"{name} is for robe, jacket and vest, not {kind!r}")
     if kind == "shorts":
@@ -628,7 +718,9 @@ def make_garment(
     elif kind == "sleeve":
         g = sleeve(target_triangles=target_triangles)
     elif kind in styles:
-        g = torso_garment(styles[kind], sizing, target_triangles, symmetric, even_sleeves)
+        g = torso_garment(
+            styles[kind], sizing, target_triangles, symmetric, even_sleeves, fixed_armholes
+        )
     else:
         raise KeyError(
             f"unknown garment kind {kind!r}; expected one of: {', '.join(GARMENT_KINDS)}"

@@ -181,10 +181,12 @@ def test_cli_garment_takes_the_mesh_options(tmp_path, capsys):
     from sim.garments import GarmentSizing, make_garment
 
     args = ["garment", "jacket", "--out", str(tmp_path), "--triangles", "600"]
-    assert main([*args, "--even-sleeves", "--symmetric"]) == 0
+    assert main([*args, "--even-sleeves", "--symmetric", "--fixed-armholes"]) == 0
     written = json.loads(capsys.readouterr().out)
     sizing = GarmentSizing.for_human(Human(BodyShape(1.75)))
-    want = make_garment("jacket", sizing, 600, symmetric=True, even_sleeves=True)
+    want = make_garment(
+        "jacket", sizing, 600, symmetric=True, even_sleeves=True, fixed_armholes=True
+    )
     assert written["vertices"] == len(want.vertices)
     obj = (tmp_path / "jacket.obj").read_text().splitlines()
     v = np.array([[float(x) for x in ln.split()[1:4]] for ln in obj if ln.startswith("v ")])

@@ -195,6 +195,11 @@ def test_unknown_keys(old, new, parts):
             'kind = "shorts"\neven_sleeves = true',
             ["[garment].even_sleeves", "'robe', 'jacket' or 'vest'", "True"],
         ),
+        (
+            'kind = "robe"',
+            'kind = "shorts"\nfixed_armholes = true',
+            ["[garment].fixed_armholes", "'robe', 'jacket' or 'vest'", "True"],
+        ),
         ("[human]", "[human]\nposition = [1, 2, 3]", ["[human].position", "a list of 2 numbers"]),
         ("[human]", "[human]\nposition = 'here'", ["[human].position", "a list of 2 numbers"]),
         ("[scenario]", "simulation = 3\n[scenario]", ["simulation", "expected a table", "int"]),
@@ -684,7 +689,7 @@ def test_a_robot_keyframe_names_grip_points_and_is_solved_clear_of_the_person():
     assert_names(error_of(person, build), "[motion].keyframes[1].points_m", "robot assistant")
 
 
-@pytest.mark.parametrize("option", ["symmetric", "even_sleeves"])
+@pytest.mark.parametrize("option", ["symmetric", "even_sleeves", "fixed_armholes"])
 def test_a_garment_mesh_option_is_built_as_asked(option):
     from humans import Human
 

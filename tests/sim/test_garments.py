@@ -352,3 +352,42 @@ def test_even_sleeves_space_each_sleeve_ring_round_the_sleeve(sizing, kind, targ
 def test_even_sleeves_are_only_for_torso_garments(sizing):
     with pytest.raises(ValueError, match="robe, jacket and vest"):
         make_garment("shorts", sizing, 500, even_sleeves=True)
+
+
+def _armhole_box(g, side):
+    p = g.vertices[g.features[f"{side}_armhole"].vertices]
+    return np.concatenate([p.min(axis=0), p.max(axis=0)])
+
+
+def test_fixed_armholes_are_the_same_rectangle_at_every_resolution(sizing):
+    from sim.garments import FIXED_ARMHOLE_DROP_M, ROBE
+
+    boxes = {}
+    for target in (300, 600, 1300, 2100, 8000):
+        g = make_garment("robe", sizing, target, symmetric=True, fixed_armholes=True)
+        validate_mesh(g.vertices, g.faces)
+        assert abs(g.n_triangles - target) < 0.15 * target
+        boxes[target] = [_armhole_box(g, side) for side in ("left", "right")]
+        left, right = boxes[target]
+        # Top and depth as asked, the right armhole the left's mirror image.
+        assert left[5] == pytest.approx(sizing.shoulder_z - FIXED_ARMHOLE_DROP_M)
+        assert left[5] - left[2] == pytest.approx(ROBE.armhole_depth)
+        np.testing.assert_allclose(right[[0, 2, 3, 5]], left[[0, 2, 3, 5]], atol=1e-9)
+        np.testing.assert_allclose(right[[4, 1]], -left[[1, 4]], atol=1e-9)
+    first = boxes[300][0]
+    for target, (left, _) in boxes.items():  # corners on grid lines (a side bulges between)
+        np.testing.assert_allclose(
+            left[[0, 1, 2, 3, 5]], first[[0, 1, 2, 3, 5]], atol=1e-9, err_msg=f"{target}"
+        )
+    # The uniform grid's armhole moves with the resolution (that is what the option is for).
+    tops = [_armhole_box(make_garment("robe", sizing, t), "left")[5] for t in (300, 600, 2100)]
+    assert max(tops) - min(tops) > 0.03
+
+
+def test_fixed_armholes_cut_every_torso_garment_and_no_other(sizing):
+    for kind in ("jacket", "vest"):
+        g = make_garment(kind, sizing, 600, fixed_armholes=True)
+        validate_mesh(g.vertices, g.faces)
+        assert len(g.features["left_armhole"].vertices) >= 6
+    with pytest.raises(ValueError, match="fixed_armholes is for robe, jacket and vest"):
+        make_garment("shorts", sizing, 500, fixed_armholes=True)
