@@ -151,18 +151,19 @@ def _pieces(edges: list[float], lengths: list[float], h: float, least: list[int]
     return np.concatenate(out)
 
 
-def _fixed_armhole_grid(sz: GarmentSizing, st: TorsoStyle, h: float, z0: float, z1: float):
+def _fixed_armhole_grid(
+    st: TorsoStyle, a: float, b: float, shoulder_z: float, h: float, z0: float, z1: float
+):
     """Rows and columns that put both armholes' edges on grid lines: the same rectangle at
-    every resolution. Returns (z, theta, holes)."""
-    z_top = sz.shoulder_z - FIXED_ARMHOLE_DROP_M
+    every resolution (``a``, ``b``: the torso's half depth and width at the chest). Returns
+    (z, theta, holes)."""
+    z_top = shoulder_z - FIXED_ARMHOLE_DROP_M
     z_bottom = z_top - st.armhole_depth
     if not z0 < z_bottom:
         raise ValueError(f"{st.name}: the armhole reaches below the hem")
     z = _pieces(
         [z0, z_bottom, z_top, z1], [z_bottom - z0, st.armhole_depth, z1 - z_top], h, [1, 2, 1]
     )
-    a = sz.chest_half_depth + st.ease
-    b = sz.chest_half_width + st.ease
     g = st.front_gap
     half = st.armhole_width / (2 * a)
     t_front = max(np.pi / 2 - half, g + FIXED_ARMHOLE_FRONT_RAD)
@@ -214,17 +215,20 @@ def _torso(
         return a_body + (a_neck - a_body) * t, b_body + (b_neck - b_body) * t
 
     g = st.front_gap
-    mean_perimeter = np.pi * (a_body + b_body) * (1 - g / np.pi)
-    n_theta = max(8, int(round(mean_perimeter / h)))
-    if symmetric:  # an even column count: the alternating diagonals are then mirrored
-        n_theta = max(8, 2 * int(round(mean_perimeter / h / 2)))
-    n_z = max(4, int(round((z1 - z0) / h)))
-    theta = np.linspace(g, 2 * np.pi - g, n_theta + 1)
-    z = np.linspace(z0, z1, n_z + 1)
-    fixed = fixed_armholes and (st.sleeves or st.name == "vest")
+    has_armholes = st.sleeves or st.name == "vest"
+    fixed = fixed_armholes and has_armholes
     if fixed:
-        z, theta, fixed_holes = _fixed_armhole_grid(sz, st, h, z0, z1)
+        z, theta, holes = _fixed_armhole_grid(st, a_body, b_body, sz.shoulder_z, h, z0, z1)
         n_theta, n_z = len(theta) - 1, len(z) - 1
+    else:
+        mean_perimeter = np.pi * (a_body + b_body) * (1 - g / np.pi)
+        n_theta = max(8, int(round(mean_perimeter / h)))
+        if symmetric:  # an even column count: the alternating diagonals are then mirrored
+            n_theta = max(8, 2 * int(round(mean_perimeter / h / 2)))
+        n_z = max(4, int(round((z1 - z0) / h)))
+        theta = np.linspace(g, 2 * np.pi - g, n_theta + 1)
+        z = np.linspace(z0, z1, n_z + 1)
+        holes = []
     idx = _grid_index(n_theta)
     verts = np.zeros(((n_theta + 1) * (n_z + 1), 3))
     for j, zj in enumerate(z):
@@ -232,10 +236,7 @@ def _torso(
         verts[idx(np.arange(n_theta + 1), j)] = np.stack(
             [a * np.cos(theta), b * np.sin(theta), np.full(n_theta + 1, zj)], axis=1
         )
-    holes = []
-    if fixed:
-        holes = fixed_holes
-    elif st.sleeves or st.name == "vest":
+    if has_armholes and not fixed:
         # The top stays below where the torso narrows toward the neck (shoulder - 3 cm):
         # a top row inside the taper pinched the opening out of its plane. The bottom is
         # rounded down, so that the opening is at least armhole_depth - 2 cm deep.
