@@ -504,6 +504,13 @@ def effectors_for(model) -> dict[str, Effector]:
     return out
 
 
+def _listed(value) -> tuple:
+    """A parameter that may name one thing or several, as a tuple of names."""
+    if value is None:
+        return ()
+    return (value,) if isinstance(value, str) else tuple(value)
+
+
 def _check_actions(sc: Scenario, m: Models) -> None:
     actors = {"human": m.human}
     if m.assistant is not None:
@@ -516,9 +523,8 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                 raise _err(
                     sc, f"{where}.actor", f"no actor {n!r}; expected one of: {', '.join(actors)}"
                 )
-        eff = act.get("effector")
-        if eff is not None:
-            known = effectors_for(actors[act.get("actor", "human")])
+        known = effectors_for(actors[act.get("actor", "human")])
+        for eff in _listed(act.get("effector")):  # an Align may name several
             if eff not in known:
                 raise _err(
                     sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}"
@@ -529,14 +535,14 @@ def _check_actions(sc: Scenario, m: Models) -> None:
             ("side", "region", m.garment.regions),
             ("inside", "region", m.garment.regions),
         ):
-            name = act.get(key)
-            if name is not None and name not in known:
-                raise _err(
-                    sc,
-                    f"{where}.{key}",
-                    f"garment {m.garment.name!r} has no {kind} {name!r}; "
-                    f"expected one of: {', '.join(sorted(known))}",
-                )
+            for name in _listed(act.get(key)):
+                if name not in known:
+                    raise _err(
+                        sc,
+                        f"{where}.{key}",
+                        f"garment {m.garment.name!r} has no {kind} {name!r}; "
+                        f"expected one of: {', '.join(sorted(known))}",
+                    )
         for body in act.get("along") or ():
             if body not in set(m.human.tree.bodies):
                 raise _err(

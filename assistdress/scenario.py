@@ -33,11 +33,12 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
     "track": {"duration_s": ((int, float), True, None), "actors": (list, False, None)},
     "idle": {"duration_s": ((int, float), True, None)},
     "align": {
+        # a list of effectors (and as many features, and 'inside' regions): all at once
         "actor": (str, False, "human"),
-        "effector": (str, True, None),
-        "feature": (str, True, None),
+        "effector": ((str, list), True, None),
+        "feature": ((str, list), True, None),
         "side": (str, False, None),
-        "inside": (str, False, None),
+        "inside": ((str, list), False, None),
         "outward": (bool, False, False),
         "time_limit_s": ((int, float), False, 6.0),
         "step_size_m": ((int, float), False, 0.01),
@@ -353,12 +354,34 @@ def _action(data: Any, i: int, file: str) -> ActionSpec:
         if key == "duration_s" and v is not None and not 0 < v <= 600:
             raise t.err(key, "a duration within 0..600 s", v)
         if isinstance(v, list):
-            if not all(isinstance(x, str) for x in v):
+            if not v or not all(isinstance(x, str) for x in v):
                 raise t.err(key, "a list of names", v)
             v = tuple(v)
         params.append((key, v))
     t.done()
+    if kind == "align":
+        _check_align_lists(t, dict(params))
     return ActionSpec(kind, tuple(params), i)
+
+
+def _check_align_lists(t: _Table, params: dict) -> None:
+    """An Align of several effectors names one feature (and 'inside' region) each."""
+    effectors = params["effector"]
+    if isinstance(effectors, str):
+        for key in ("feature", "inside"):
+            if isinstance(params[key], tuple):
+                raise t.err(key, "one name, as 'effector' names one effector", list(params[key]))
+        return
+    if len(set(effectors)) != len(effectors):
+        raise t.err("effector", "distinct effectors", list(effectors))
+    for key in ("feature", "inside"):
+        v = params[key]
+        if v is not None and (isinstance(v, str) or len(v) != len(effectors)):
+            raise t.err(
+                key,
+                f"a list of {len(effectors)} names, one per effector in 'effector'",
+                v if isinstance(v, str) else list(v),
+            )
 
 
 def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:

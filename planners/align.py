@@ -29,10 +29,11 @@ centroid. A time limit ends a failed alignment with a recorded failure.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from planners.action import Action
+from planners.action import Action, ActionFailed
 from planners.geometry import outward_normal, segment_crosses_loop, surrounded, tube_faces
 from planners.limbs import limb_joints, spine_joints
 
@@ -88,42 +89,83 @@ def passes_through(
     return prev is not None and segment_crosses_loop(prev, p, loop)
 
 
+@dataclass
+class _Hand:
+    """One effector of an :class:`Align` and the opening it goes through."""
+
+    eff: object
+    feature: object
+    field: object
+    inside_faces: np.ndarray | None
+    prev_p: np.ndarray | None = None
+    false_crossings: int = 0
+    crossed_at: float | None = None
+
+
+def _names(value) -> list[str]:
+    """A name or a list of names, as a list."""
+    if value is None:
+        return []
+    return [value] if isinstance(value, str) else list(value)
+
+
 class Align(Action):
-    """``Align(effector, feature)``."""
+    """``Align(effector, feature)``; with lists of effectors and features, several at once.
+
+    Several effectors (both hands, each into its armhole) are guided together: every
+    control step renders each one's feedback and one IK solve moves all of them (a target
+    and an orientation term each, the limbs of both and the spine active). An effector
+    that has passed through its opening stops there (its limb no longer moves) while the
+    others go on; the action is done when all have passed, and fails at the time limit
+    naming the ones that had not.
+    """
 
     def start(self, ctx) -> None:
         from planners.cubemap import CubeMapFeedback
         from planners.ik import CollisionFreeIK
 
         self.actor = ctx.actor(self.param("actor"))
-        self.eff = self.actor.effector(self.param("effector"))
-        self.feature = ctx.garment.feature(self.param("feature"))
+        effectors = _names(self.param("effector"))
+        features = _names(self.param("feature"))
+        insides = _names(self.param("inside")) or [None] * len(effectors)
+        if not effectors or len(features) != len(effectors) or len(insides) != len(effectors):
+            raise ActionFailed(
+                f"align: {len(effectors)} effector(s), {len(features)} feature(s) and "
+                f"{len(insides)} 'inside' region(s): expected one of each per effector"
+            )
         self.feedback_on = bool(self.param("feedback", True))
         self.alpha = float(self.param("step_size_m"))
         self.tie_m = 0.02
         self.deadline = ctx.time + float(self.param("time_limit_s"))
+        side = self.param("side")
         t = time.perf_counter()
-        self.field = geodesic_field(ctx, self.param("feature"), self.param("side"))
+        self.hands = []
+        for name, feature, inside in zip(effectors, features, insides, strict=True):
+            self.hands.append(
+                _Hand(
+                    eff=self.actor.effector(name),
+                    feature=ctx.garment.feature(feature),
+                    field=geodesic_field(ctx, feature, side),
+                    inside_faces=(
+                        tube_faces(ctx.garment.faces, ctx.garment.region(inside))
+                        if inside
+                        else None
+                    ),
+                )
+            )
         self.field_ms = 1000 * (time.perf_counter() - t)
         self.cube = ctx.fields.setdefault("cubemap", CubeMapFeedback(resolution=32))
         tree = self.actor.tree
-        self.active = limb_joints(tree, self.eff.name)
+        self.limbs = {h.eff.name: limb_joints(tree, h.eff.name) for h in self.hands}
         weights = np.ones(tree.n)
-        if self.eff.name.endswith("hand"):
+        self.spine: list[str] = []
+        if any(h.eff.name.endswith("hand") for h in self.hands):
             # The torso may twist and bend to help the hand, but prefers not to (paper 5.1:
             # the reference pose stabilises the joints the task does not need).
-            spine = spine_joints(tree)
-            self.active += spine
-            weights[tree.indices(spine)] = 20.0
+            self.spine = spine_joints(tree)
+            weights[tree.indices(self.spine)] = 20.0
         self.outward = bool(self.param("outward", False))
-        side = self.param("side")
         self.side_ids = np.flatnonzero(ctx.garment.region(side)) if side else None
-        inside = self.param("inside")
-        self.inside_faces = (
-            tube_faces(ctx.garment.faces, ctx.garment.region(inside)) if inside else None
-        )
-        self.false_crossings = 0
-        self.prev_p: np.ndarray | None = None
         self.q_ref = self.actor.q.copy()
         self.ik = CollisionFreeIK(tree, self.actor.pairs, base=self.actor.base, weights=weights)
         self.keepout = ctx.keepout_for(self.actor)  # the head keeps clear of a robot
@@ -134,7 +176,12 @@ class Align(Action):
         }
 
     def _inside(
-        self, parent: np.ndarray, p: np.ndarray, cloth: np.ndarray, prev: np.ndarray | None = None
+        self,
+        hand: _Hand,
+        parent: np.ndarray,
+        p: np.ndarray,
+        cloth: np.ndarray,
+        prev: np.ndarray | None = None,
     ) -> bool:
         """Whether the ``inside`` region surrounds the effector (always true without one).
 
@@ -146,34 +193,39 @@ class Align(Action):
         effector coming *out* of the tube's far end (a foot through a leg opening) has
         left it, so its parent joint must be inside.
         """
-        if self.inside_faces is None:
+        if hand.inside_faces is None:
             return True
         axis = p - parent
         way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else axis
-        tube = cloth[np.unique(self.inside_faces)].mean(axis=0)
-        opening = cloth[self.feature.vertices].mean(axis=0)
+        tube = cloth[np.unique(hand.inside_faces)].mean(axis=0)
+        opening = cloth[hand.feature.vertices].mean(axis=0)
         point = p if (tube - opening) @ way > 0 else parent
-        return bool(surrounded(point[None], axis[None], cloth, self.inside_faces)[0])
+        return bool(surrounded(point[None], axis[None], cloth, hand.inside_faces)[0])
 
     def _going_out(
-        self, parent: np.ndarray, p: np.ndarray, cloth: np.ndarray, prev: np.ndarray | None
+        self,
+        hand: _Hand,
+        parent: np.ndarray,
+        p: np.ndarray,
+        cloth: np.ndarray,
+        prev: np.ndarray | None,
     ) -> bool:
         """Whether the effector moves out of the ``side`` region through the opening
         (always true without ``outward``): its path (or, before it has one, its
         parent-to-centre axis) along the loop's normal turned away from the region."""
         if not self.outward:
             return True
-        normal = outward_normal(cloth[self.feature.vertices], cloth[self.side_ids])
+        normal = outward_normal(cloth[hand.feature.vertices], cloth[self.side_ids])
         way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else p - parent
         return bool(way @ normal > 0)
 
-    def _direction(self, ctx, p: np.ndarray, cloth: np.ndarray):
-        centroid = cloth[self.feature.vertices].mean(axis=0)
+    def _direction(self, ctx, hand: _Hand, p: np.ndarray, cloth: np.ndarray):
+        centroid = cloth[hand.feature.vertices].mean(axis=0)
         straight = centroid - p
         straight /= max(np.linalg.norm(straight), 1e-9)
         if not self.feedback_on:
             return straight, float("nan")
-        images = self.cube.render(p, cloth, ctx.garment.faces, self.field.inner, self.field.outer)
+        images = self.cube.render(p, cloth, ctx.garment.faces, hand.field.inner, hand.field.outer)
         d, dist = goal_direction(images, self.tie_m)
         if d is None:
             return straight, float("nan")
@@ -185,28 +237,47 @@ class Align(Action):
         a = self.actor
         cloth = ctx.cloth.positions()
         T = a.fk()
-        p = T[self.eff.link, :3, :3] @ self.eff.center + T[self.eff.link, :3, 3]
-        parent = T[self.eff.parent_joint_link, :3, 3]
-        loop = cloth[self.feature.vertices]
-        prev, self.prev_p = self.prev_p, p
-        if passes_through(parent, p, prev, loop):
-            if self._inside(parent, p, cloth, prev) and self._going_out(parent, p, cloth, prev):
-                self.record.details.update(self._summary())
-                return self.finish(ctx)
-            self.false_crossings += 1
+        moving = []  # (hand, p, loop) of the effectors still on their way
+        for h in self.hands:
+            if h.crossed_at is not None:
+                continue
+            p = T[h.eff.link, :3, :3] @ h.eff.center + T[h.eff.link, :3, 3]
+            parent = T[h.eff.parent_joint_link, :3, 3]
+            loop = cloth[h.feature.vertices]
+            prev, h.prev_p = h.prev_p, p
+            if passes_through(parent, p, prev, loop):
+                if self._inside(h, parent, p, cloth, prev) and self._going_out(
+                    h, parent, p, cloth, prev
+                ):
+                    h.crossed_at = ctx.time
+                    continue
+                h.false_crossings += 1
+            moving.append((h, p, loop))
+        if not moving:
+            self.record.details.update(self._summary())
+            return self.finish(ctx)
         if ctx.time >= self.deadline:
             self.record.details.update(self._summary())
-            return self.finish(ctx, "failed", f"time limit {self.param('time_limit_s')} s reached")
+            reason = f"time limit {self.param('time_limit_s')} s reached"
+            if len(self.hands) > 1:
+                reason += " (not through: " + ", ".join(h.eff.name for h, _, _ in moving) + ")"
+            return self.finish(ctx, "failed", reason)
         t0 = time.perf_counter()
-        d, dist = self._direction(ctx, p, cloth)
+        steered = []
+        for h, p, loop in moving:
+            d, dist = self._direction(ctx, h, p, cloth)
+            steered.append((h, p, loop, d, dist, p + self.alpha * d))  # Eq. 2
         t1 = time.perf_counter()
-        target = p + self.alpha * d  # Eq. 2
+        active = [j for h, *_ in steered for j in self.limbs[h.eff.name]] + self.spine
         res = self.ik.solve(
             a.q,
-            self.active,
-            [PositionTarget(self.eff.link, self.eff.center, target, weight=1e4)],
+            active,
+            [PositionTarget(h.eff.link, h.eff.center, tg, weight=1e4) for h, *_, tg in steered],
             q_ref=self.q_ref,
-            directions=[orientation_goal(self.eff.link, self.eff.center, self.eff.tip, d, 0.05)],
+            directions=[
+                orientation_goal(h.eff.link, h.eff.center, h.eff.tip, d, 0.05)
+                for h, _, _, d, _, _ in steered
+            ],
             dt=ctx.control_dt,
             obstacles=self.keepout,
         )
@@ -215,25 +286,33 @@ class Align(Action):
         self.timing["feedback_ms"] += 1000 * (t1 - t0)
         self.timing["ik_ms"] += 1000 * (t2 - t1)
         self.timing["steps"] += 1
-        self.record.steps.append(
-            {
+        for h, p, loop, d, dist, target in steered:
+            step = {
                 "t": round(ctx.time, 4),
                 "target": np.round(target, 4).tolist(),
                 "direction": np.round(d, 4).tolist(),
                 "geodesic_distance_m": None if np.isnan(dist) else round(dist, 4),
                 "distance_to_feature_m": round(float(np.linalg.norm(loop.mean(axis=0) - p)), 4),
             }
-        )
+            if len(self.hands) > 1:
+                step["effector"] = h.eff.name
+            self.record.steps.append(step)
         return False
 
     def _summary(self) -> dict:
         n = max(self.timing["steps"], 1)
-        return {
+        out = {
             "control_steps": self.timing["steps"],
-            "crossings_outside": self.false_crossings,
+            "crossings_outside": sum(h.false_crossings for h in self.hands),
             "feedback_ms_per_step": round(self.timing["feedback_ms"] / n, 3),
             "ik_ms_per_step": round(self.timing["ik_ms"] / n, 3),
         }
+        if len(self.hands) > 1:
+            out["through_at_s"] = {
+                h.eff.name: None if h.crossed_at is None else round(h.crossed_at, 4)
+                for h in self.hands
+            }
+        return out
 
 
 ACTION = Align

@@ -69,8 +69,9 @@ def _builds_with_its_features(sc):
     assert sc.actions and m.garment.n_triangles > 0
     for a in sc.actions:
         for key in ("feature", "toward"):
-            if a.get(key):
-                assert a.get(key) in m.garment.features
+            names = a.get(key) or ()
+            for name in (names,) if isinstance(names, str) else names:
+                assert name in m.garment.features
     return m
 
 
@@ -624,6 +625,51 @@ def test_an_outward_align_needs_the_region_it_goes_out_of():
     )
     assert_names(error_of(text, build), "actions[1] (align).outward", "needs 'side'")
     build(text.replace("outward = true", 'outward = true\nside = "torso"'))
+
+
+def test_an_align_of_both_hands_names_a_feature_for_each():
+    both = (
+        '[[actions]]\ntype = "align"\neffector = ["l_hand", "r_hand"]\n'
+        'feature = ["left_armhole", "right_armhole"]\n'
+    )
+    build(MINIMAL + both)
+    align = parse(MINIMAL + both).actions[1]
+    assert align.get("effector") == ("l_hand", "r_hand")
+    assert align.get("feature") == ("left_armhole", "right_armhole")
+    assert "effector=('l_hand', 'r_hand')" in str(align)
+    # one feature for two hands, two for one, the same hand twice, an empty list
+    assert_names(
+        error_of(MINIMAL + both.replace('["left_armhole", "right_armhole"]', '"left_armhole"')),
+        "actions[1].feature",
+        "a list of 2 names",
+    )
+    assert_names(
+        error_of(MINIMAL + both.replace('["l_hand", "r_hand"]', '"l_hand"')),
+        "actions[1].feature",
+        "one name",
+    )
+    assert_names(
+        error_of(MINIMAL + both.replace('"r_hand"]', '"l_hand"]')),
+        "actions[1].effector",
+        "distinct effectors",
+    )
+    assert_names(
+        error_of(MINIMAL + both + 'inside = ["left_sleeve"]\n'),
+        "actions[1].inside",
+        "a list of 2 names",
+    )
+    assert_names(error_of(MINIMAL + both.replace('["l_hand", "r_hand"]', "[]")), "a list of names")
+    # each name is checked against the models
+    assert_names(
+        error_of(MINIMAL + both.replace('"r_hand"]', '"r_paw"]'), build),
+        "actions[1] (align).effector",
+        "'r_paw'",
+    )
+    assert_names(
+        error_of(MINIMAL + both.replace('"right_armhole"]', '"right_pocket"]'), build),
+        "actions[1] (align).feature",
+        "no feature 'right_pocket'",
+    )
 
 
 HANGER_ROBOT = """

@@ -503,64 +503,62 @@ def test_densify_splits_long_gaps_and_keeps_the_nodes():
 
 
 def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_opening():
-    from planners.align import Align
+    from planners.align import Align, _Hand
     from planners.geometry import segment_crosses_loop, tube_faces
     from sim.garments import sleeve
 
     g = sleeve(radius=0.08, length=0.5, target_triangles=300)  # along +x from the origin
     opening = g.vertices[g.features["left_armhole"].vertices]
     align = Align(_spec("align", effector="l_hand", feature="left_armhole", inside="left_sleeve"))
-    align.inside_faces = tube_faces(g.faces, g.region("left_sleeve"))
-    align.feature = g.feature("left_armhole")
+    sleeve_faces = tube_faces(g.faces, g.region("left_sleeve"))
+    arm = _Hand(None, g.feature("left_armhole"), None, sleeve_faces)
     # Into the tube through its opening: wrist just outside, hand 6 cm in.
     wrist, hand = np.array([-0.03, 0.0, 0.0]), np.array([0.06, 0.0, 0.0])
     assert segment_crosses_loop(wrist, hand, opening)
-    assert align._inside(wrist, hand, g.vertices)
+    assert align._inside(arm, wrist, hand, g.vertices)
     # An opening loop whose best-fit polygon lies away from the tube's way in (as a rim
     # folded back over the hand's path can): crossed 30 cm from the tube, no sleeve
     # around the hand.
     folded = opening + np.array([-0.4, 0.0, 0.0])
     wrist, hand = np.array([-0.43, 0.0, 0.0]), np.array([-0.34, 0.0, 0.0])
     assert segment_crosses_loop(wrist, hand, folded)
-    assert not align._inside(wrist, hand, g.vertices)
+    assert not align._inside(arm, wrist, hand, g.vertices)
     # Going in, the hand itself must be in: a wrist 3 cm inside the opening with the hand
     # gone out through the side of the sleeve (as at the 3.3k robe's right armhole) is not.
     wrist, out = np.array([0.03, 0.0, 0.0]), np.array([0.06, 0.14, 0.0])
     from planners.geometry import surrounded
 
-    assert surrounded(wrist[None], [[1.0, 0.0, 0.0]], g.vertices, align.inside_faces)[0]
-    assert not align._inside(wrist, out, g.vertices, prev=np.array([0.0, 0.07, 0.0]))
+    assert surrounded(wrist[None], [[1.0, 0.0, 0.0]], g.vertices, sleeve_faces)[0]
+    assert not align._inside(arm, wrist, out, g.vertices, prev=np.array([0.0, 0.07, 0.0]))
     # Coming out of the far end (a foot through a leg opening): the foot is past the
     # tube, the ankle still in it, and that counts.
-    cuff = Align(_spec("align", effector="l_hand", feature="left_cuff", inside="left_sleeve"))
-    cuff.inside_faces, cuff.feature = align.inside_faces, g.feature("left_cuff")
+    cuff = _Hand(None, g.feature("left_cuff"), None, sleeve_faces)
     ankle, foot = np.array([0.45, 0.0, 0.0]), np.array([0.56, 0.0, 0.0])
-    assert cuff._inside(ankle, foot, g.vertices, prev=np.array([0.53, 0.0, 0.0]))
-    assert not align._inside(ankle, foot, g.vertices, prev=np.array([0.53, 0.0, 0.0]))
+    assert align._inside(cuff, ankle, foot, g.vertices, prev=np.array([0.53, 0.0, 0.0]))
+    assert not align._inside(arm, ankle, foot, g.vertices, prev=np.array([0.53, 0.0, 0.0]))
     # Without an `inside` region every crossing counts, as before.
-    plain = Align(_spec("align", effector="l_hand", feature="left_armhole"))
-    plain.inside_faces = None
-    assert plain._inside(wrist, hand, g.vertices)
+    plain = _Hand(None, g.feature("left_armhole"), None, None)
+    assert align._inside(plain, wrist, hand, g.vertices)
 
 
 def test_an_outward_align_counts_a_crossing_only_going_out_of_the_side_region():
-    from planners.align import Align
+    from planners.align import Align, _Hand
     from sim.garments import make_garment
 
     g = make_garment("vest", target_triangles=600)
     loop = g.vertices[g.features["left_armhole"].vertices]
     c = loop.mean(axis=0)  # the left armhole, at +y: out of the vest is toward +y
     align = Align(_spec("align", effector="l_hand", feature="left_armhole", side="torso"))
-    align.feature = g.feature("left_armhole")
+    arm = _Hand(None, g.feature("left_armhole"), None, None)
     align.side_ids = np.flatnonzero(g.region("torso"))
     inner, outer = c - [0.0, 0.05, 0.0], c + [0.0, 0.05, 0.0]
     align.outward = True
-    assert align._going_out(inner, outer, g.vertices, prev=inner)  # hand out through it
-    assert not align._going_out(outer, inner, g.vertices, prev=outer)  # into the vest
-    assert not align._going_out(inner, outer, g.vertices, prev=outer + [0.0, 0.02, 0.0])
-    assert align._going_out(inner, outer, g.vertices, prev=None)  # no path yet: its axis
+    assert align._going_out(arm, inner, outer, g.vertices, prev=inner)  # hand out through it
+    assert not align._going_out(arm, outer, inner, g.vertices, prev=outer)  # into the vest
+    assert not align._going_out(arm, inner, outer, g.vertices, prev=outer + [0.0, 0.02, 0.0])
+    assert align._going_out(arm, inner, outer, g.vertices, prev=None)  # no path yet: its axis
     align.outward = False  # off (the default): either way counts
-    assert align._going_out(outer, inner, g.vertices, prev=outer)
+    assert align._going_out(arm, outer, inner, g.vertices, prev=outer)
 
 
 def test_a_flat_foot_pushed_down_through_a_waistband_passes_through_it():
