@@ -38,6 +38,11 @@ def test_every_action_succeeds_and_nothing_is_left_inside_the_body(vest_run):
     assert m["status"] == "ok", m["reason"]
     assert m["actions_failed"] == 0
     assert m["final_penetration"]["fraction_over_5mm"] < 0.01
+    # the paper's queue: an Align of each hand with its armhole, the left, then the right
+    actions = json.loads((vest_run.folder / "actions.json").read_text())
+    aligns = [a for a in actions if a["type"] == "align"]
+    assert ["effector=l_hand" in a["description"] for a in aligns] == [True, False]
+    assert "effector=r_hand" in aligns[1]["description"] and aligns[1]["status"] == "done"
 
 
 def test_both_arms_end_through_their_armholes_with_the_vest_on_the_back(vest_run):
