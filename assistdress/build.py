@@ -13,6 +13,7 @@ import numpy as np
 
 from assistdress.scenario import Scenario, ScenarioError
 from humans import BodyShape, Human, ReferenceMotion, keyframes_from_tables
+from planners.action import param_names
 from planners.context import Actor, DressingContext, Effector
 from robots import get_robot, robot_names
 from robots.kinematics import rot_axis, transform
@@ -504,13 +505,6 @@ def effectors_for(model) -> dict[str, Effector]:
     return out
 
 
-def _listed(value) -> tuple:
-    """A parameter that may name one thing or several, as a tuple of names."""
-    if value is None:
-        return ()
-    return (value,) if isinstance(value, str) else tuple(value)
-
-
 def _check_actions(sc: Scenario, m: Models) -> None:
     actors = {"human": m.human}
     if m.assistant is not None:
@@ -524,7 +518,7 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                     sc, f"{where}.actor", f"no actor {n!r}; expected one of: {', '.join(actors)}"
                 )
         known = effectors_for(actors[act.get("actor", "human")])
-        for eff in _listed(act.get("effector")):  # an Align may name several
+        for eff in param_names(act.get("effector")):  # an Align may name several
             if eff not in known:
                 raise _err(
                     sc, f"{where}.effector", f"expected one of: {', '.join(known)}, got {eff!r}"
@@ -535,7 +529,7 @@ def _check_actions(sc: Scenario, m: Models) -> None:
             ("side", "region", m.garment.regions),
             ("inside", "region", m.garment.regions),
         ):
-            for name in _listed(act.get(key)):
+            for name in param_names(act.get(key)):
                 if name not in known:
                     raise _err(
                         sc,

@@ -42,6 +42,14 @@ class Action:
         return True
 
 
+def param_names(value) -> tuple[str, ...]:
+    """An action parameter that may name one thing or several (an Align's effectors), as a
+    tuple of names; ``None`` gives an empty one."""
+    if value is None:
+        return ()
+    return (value,) if isinstance(value, str) else tuple(value)
+
+
 def action_class(type_name: str) -> type[Action]:
     """The class implementing action ``type_name``.
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from planners.action import Action, ActionFailed
+from planners.action import Action, ActionFailed, param_names
 from planners.geometry import outward_normal, segment_crosses_loop, surrounded, tube_faces
 from planners.limbs import limb_joints, spine_joints
 
@@ -102,13 +102,6 @@ class _Hand:
     crossed_at: float | None = None
 
 
-def _names(value) -> list[str]:
-    """A name or a list of names, as a list."""
-    if value is None:
-        return []
-    return [value] if isinstance(value, str) else list(value)
-
-
 class Align(Action):
     """``Align(effector, feature)``; with lists of effectors and features, several at once.
 
@@ -125,9 +118,9 @@ class Align(Action):
         from planners.ik import CollisionFreeIK
 
         self.actor = ctx.actor(self.param("actor"))
-        effectors = _names(self.param("effector"))
-        features = _names(self.param("feature"))
-        insides = _names(self.param("inside")) or [None] * len(effectors)
+        effectors = param_names(self.param("effector"))
+        features = param_names(self.param("feature"))
+        insides = param_names(self.param("inside")) or (None,) * len(effectors)
         if not effectors or len(features) != len(effectors) or len(insides) != len(effectors):
             raise ActionFailed(
                 f"align: {len(effectors)} effector(s), {len(features)} feature(s) and "
