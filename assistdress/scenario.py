@@ -24,12 +24,13 @@ SHIPPED = resources.files("assistdress") / "scenarios"
 ACTION_KEYS: dict[str, dict[str, tuple]] = {
     # type -> key -> (python types, required, default)
     "grip": {
+        # lists of effectors and features (as many): all gripped in the same control step
         "actor": (str, False, "human"),
-        "effector": (str, True, None),
-        "feature": (str, True, None),
+        "effector": ((str, list), True, None),
+        "feature": ((str, list), True, None),
         "max_distance_m": ((int, float), False, 0.12),
     },
-    "release": {"actor": (str, False, "human"), "effector": (str, True, None)},
+    "release": {"actor": (str, False, "human"), "effector": ((str, list), True, None)},
     "track": {"duration_s": ((int, float), True, None), "actors": (list, False, None)},
     "idle": {"duration_s": ((int, float), True, None)},
     "align": {
@@ -359,23 +360,24 @@ def _action(data: Any, i: int, file: str) -> ActionSpec:
             v = tuple(v)
         params.append((key, v))
     t.done()
-    if kind == "align":
-        _check_align_lists(t, dict(params))
+    if kind in ("align", "grip", "release"):
+        _check_effector_lists(t, dict(params))
     return ActionSpec(kind, tuple(params), i)
 
 
-def _check_align_lists(t: _Table, params: dict) -> None:
-    """An Align of several effectors names one feature (and 'inside' region) each."""
+def _check_effector_lists(t: _Table, params: dict) -> None:
+    """An action of several effectors (Align, Grip, Release) names them once each, and one
+    feature (and 'inside' region) per effector."""
     effectors = params["effector"]
     if isinstance(effectors, str):
         for key in ("feature", "inside"):
-            if isinstance(params[key], tuple):
+            if isinstance(params.get(key), tuple):
                 raise t.err(key, "one name, as 'effector' names one effector", list(params[key]))
         return
     if len(set(effectors)) != len(effectors):
         raise t.err("effector", "distinct effectors", list(effectors))
     for key in ("feature", "inside"):
-        v = params[key]
+        v = params.get(key)
         if v is not None and (isinstance(v, str) or len(v) != len(effectors)):
             raise t.err(
                 key,

@@ -2,23 +2,27 @@
 
 from __future__ import annotations
 
-from planners.action import Action
+from planners.action import Action, param_names
 
 
 class Release(Action):
-    """``Release(effector)``: remove the grip's anchors; the cloth falls free."""
+    """``Release(effector)``: remove the grip's anchors; the cloth falls free. With a list
+    of effectors all let go in the same control step (none if one of them holds nothing)."""
 
     def update(self, ctx) -> bool:
-        key = (self.param("actor"), self.param("effector"))
-        grip = ctx.grips.pop(key, None)
-        if grip is None:
-            return self.finish(ctx, "failed", f"{key[0]}.{key[1]} holds nothing to release")
-        ctx.cloth.release(grip)
-        self.record.details = {"vertices": int(len(grip.vertices))}
-        if grip.yields:  # how far the cloth slid through the hand, and the hardest pull
+        keys = [(self.param("actor"), e) for e in param_names(self.param("effector"))]
+        for key in keys:
+            if key not in ctx.grips:
+                return self.finish(ctx, "failed", f"{key[0]}.{key[1]} holds nothing to release")
+        grips = [ctx.grips.pop(key) for key in keys]
+        for grip in grips:
+            ctx.cloth.release(grip)
+        self.record.details = {"vertices": int(sum(len(g.vertices) for g in grips))}
+        yielding = [g for g in grips if g.yields]
+        if yielding:  # how far the cloth slid through the hand, and the hardest pull
             self.record.details.update(
-                slip_m=round(float((grip.slip**2).sum() ** 0.5), 4),
-                max_pull_n=round(float(grip.max_pull), 3),
-                pull_limit_n=round(float(grip.max_force), 3),
+                slip_m=round(max(float((g.slip**2).sum() ** 0.5) for g in yielding), 4),
+                max_pull_n=round(max(float(g.max_pull) for g in yielding), 3),
+                pull_limit_n=round(max(float(g.max_force) for g in yielding), 3),
             )
         return self.finish(ctx)

@@ -672,6 +672,33 @@ def test_an_align_of_both_hands_names_a_feature_for_each():
     )
 
 
+def test_a_grip_and_a_release_of_both_hands_name_each_hand_once():
+    grip = (
+        '[[actions]]\ntype = "grip"\neffector = ["l_hand", "r_hand"]\n'
+        'feature = ["grip_left", "grip_right"]\n'
+    )
+    release = '[[actions]]\ntype = "release"\neffector = ["l_hand", "r_hand"]\n'
+    build(MINIMAL + grip + release)
+    sc = parse(MINIMAL + grip + release)
+    assert sc.actions[1].get("feature") == ("grip_left", "grip_right")
+    assert sc.actions[2].get("effector") == ("l_hand", "r_hand")
+    assert_names(
+        error_of(MINIMAL + grip.replace('["grip_left", "grip_right"]', '["grip_left"]')),
+        "actions[1].feature",
+        "a list of 2 names",
+    )
+    assert_names(
+        error_of(MINIMAL + release.replace('"r_hand"]', '"l_hand"]')),
+        "actions[1].effector",
+        "distinct effectors",
+    )
+    assert_names(
+        error_of(MINIMAL + grip.replace('"grip_right"]', '"grip_middle"]'), build),
+        "actions[1] (grip).feature",
+        "no feature 'grip_middle'",
+    )
+
+
 HANGER_ROBOT = """
 [assistant]
 kind = "robot"

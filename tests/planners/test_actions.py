@@ -287,6 +287,44 @@ def test_a_grip_out_of_reach_fails_and_glues_nothing(human):
     assert near.update(ctx) and near.record.status == "done" and len(glued) == 1
 
 
+def test_a_grip_of_both_hands_glues_both_in_one_step_or_neither(human):
+    from planners.grip import Grip
+    from planners.release import Release
+    from sim.garment import Feature
+
+    actor = _actor(human, human.standing())
+    left, right = actor.effector_position("l_hand"), actor.effector_position("r_hand")
+    glued, freed = [], []
+    cloth = SimpleNamespace(
+        positions=lambda: np.array(
+            [left + [0.02, 0, 0], right + [0.02, 0, 0], right + [0.4, 0, 0]]
+        ),
+        grip=lambda v, body, link: (
+            glued.append(int(v[0])) or SimpleNamespace(vertices=v, yields=False)
+        ),
+        release=lambda g: freed.append(int(g.vertices[0])),
+    )
+    features = {n: Feature(n, "patch", np.array([i])) for i, n in enumerate(("l", "r", "far"))}
+    garment = SimpleNamespace(feature=features.__getitem__)
+    ctx = DressingContext(
+        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
+    )
+    both = ("l_hand", "r_hand")
+    # one of the two out of reach: neither is glued
+    far = Grip(_spec("grip", actor="human", effector=both, feature=("l", "far")))
+    assert far.update(ctx) and far.record.status == "failed" and "r_hand" in far.record.reason
+    assert glued == [] and not ctx.grips
+    grip = Grip(_spec("grip", actor="human", effector=both, feature=("l", "r")))
+    assert grip.update(ctx) and grip.record.status == "done"
+    assert glued == [0, 1] and set(ctx.grips) == {("human", "l_hand"), ("human", "r_hand")}
+    assert grip.record.details["vertices"] == 2
+    release = Release(_spec("release", actor="human", effector=both))
+    assert release.update(ctx) and release.record.status == "done"
+    assert freed == [0, 1] and not ctx.grips
+    again = Release(_spec("release", actor="human", effector=both))
+    assert again.update(ctx) and again.record.status == "failed" and freed == [0, 1]
+
+
 def test_a_robot_plans_around_the_person_and_people_plan_without(human):
     from robots import get_robot
 
