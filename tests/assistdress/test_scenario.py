@@ -627,76 +627,90 @@ def test_an_outward_align_needs_the_region_it_goes_out_of():
     build(text.replace("outward = true", 'outward = true\nside = "torso"'))
 
 
-def test_an_align_of_both_hands_names_a_feature_for_each():
-    both = (
-        '[[actions]]\ntype = "align"\neffector = ["l_hand", "r_hand"]\n'
-        'feature = ["left_armhole", "right_armhole"]\n'
-    )
-    build(MINIMAL + both)
-    align = parse(MINIMAL + both).actions[1]
+BOTH_ALIGN = (
+    '[[actions]]\ntype = "align"\neffector = ["l_hand", "r_hand"]\n'
+    'feature = ["left_armhole", "right_armhole"]\n'
+)
+BOTH_GRIP = (
+    '[[actions]]\ntype = "grip"\neffector = ["l_hand", "r_hand"]\n'
+    'feature = ["grip_left", "grip_right"]\n'
+)
+BOTH_RELEASE = '[[actions]]\ntype = "release"\neffector = ["l_hand", "r_hand"]\n'
+
+
+def test_actions_of_both_hands_name_a_feature_for_each():
+    build(MINIMAL + BOTH_ALIGN + BOTH_GRIP + BOTH_RELEASE)
+    align, grip, release = parse(MINIMAL + BOTH_ALIGN + BOTH_GRIP + BOTH_RELEASE).actions[1:]
     assert align.get("effector") == ("l_hand", "r_hand")
     assert align.get("feature") == ("left_armhole", "right_armhole")
     assert "effector=('l_hand', 'r_hand')" in str(align)
-    # one feature for two hands, two for one, the same hand twice, an empty list
-    assert_names(
-        error_of(MINIMAL + both.replace('["left_armhole", "right_armhole"]', '"left_armhole"')),
-        "actions[1].feature",
-        "a list of 2 names",
-    )
-    assert_names(
-        error_of(MINIMAL + both.replace('["l_hand", "r_hand"]', '"l_hand"')),
-        "actions[1].feature",
-        "one name",
-    )
-    assert_names(
-        error_of(MINIMAL + both.replace('"r_hand"]', '"l_hand"]')),
-        "actions[1].effector",
-        "distinct effectors",
-    )
-    assert_names(
-        error_of(MINIMAL + both + 'inside = ["left_sleeve"]\n'),
-        "actions[1].inside",
-        "a list of 2 names",
-    )
-    assert_names(error_of(MINIMAL + both.replace('["l_hand", "r_hand"]', "[]")), "a list of names")
-    # each name is checked against the models
-    assert_names(
-        error_of(MINIMAL + both.replace('"r_hand"]', '"r_paw"]'), build),
-        "actions[1] (align).effector",
-        "'r_paw'",
-    )
-    assert_names(
-        error_of(MINIMAL + both.replace('"right_armhole"]', '"right_pocket"]'), build),
-        "actions[1] (align).feature",
-        "no feature 'right_pocket'",
-    )
+    assert grip.get("feature") == ("grip_left", "grip_right")
+    assert release.get("effector") == ("l_hand", "r_hand")
 
 
-def test_a_grip_and_a_release_of_both_hands_name_each_hand_once():
-    grip = (
-        '[[actions]]\ntype = "grip"\neffector = ["l_hand", "r_hand"]\n'
-        'feature = ["grip_left", "grip_right"]\n'
-    )
-    release = '[[actions]]\ntype = "release"\neffector = ["l_hand", "r_hand"]\n'
-    build(MINIMAL + grip + release)
-    sc = parse(MINIMAL + grip + release)
-    assert sc.actions[1].get("feature") == ("grip_left", "grip_right")
-    assert sc.actions[2].get("effector") == ("l_hand", "r_hand")
-    assert_names(
-        error_of(MINIMAL + grip.replace('["grip_left", "grip_right"]', '["grip_left"]')),
-        "actions[1].feature",
-        "a list of 2 names",
-    )
-    assert_names(
-        error_of(MINIMAL + release.replace('"r_hand"]', '"l_hand"]')),
-        "actions[1].effector",
-        "distinct effectors",
-    )
-    assert_names(
-        error_of(MINIMAL + grip.replace('"grip_right"]', '"grip_middle"]'), build),
-        "actions[1] (grip).feature",
-        "no feature 'grip_middle'",
-    )
+@pytest.mark.parametrize(
+    "action, old, new, stage, parts",
+    [
+        # one feature for two hands, two for one, the same hand twice, an empty list
+        (
+            BOTH_ALIGN,
+            '["left_armhole", "right_armhole"]',
+            '"left_armhole"',
+            parse,
+            ["actions[1].feature", "a list of 2 names"],
+        ),
+        (BOTH_ALIGN, '["l_hand", "r_hand"]', '"l_hand"', parse, ["actions[1].feature", "one name"]),
+        (
+            BOTH_ALIGN,
+            '"r_hand"]',
+            '"l_hand"]',
+            parse,
+            ["actions[1].effector", "distinct effectors"],
+        ),
+        (
+            BOTH_ALIGN,
+            '"right_armhole"]\n',
+            '"right_armhole"]\ninside = ["left_sleeve"]\n',
+            parse,
+            ["actions[1].inside", "a list of 2 names"],
+        ),
+        (BOTH_ALIGN, '["l_hand", "r_hand"]', "[]", parse, ["a list of names"]),
+        (
+            BOTH_GRIP,
+            '["grip_left", "grip_right"]',
+            '["grip_left"]',
+            parse,
+            ["actions[1].feature", "a list of 2 names"],
+        ),
+        (
+            BOTH_RELEASE,
+            '"r_hand"]',
+            '"l_hand"]',
+            parse,
+            ["actions[1].effector", "distinct effectors"],
+        ),
+        # each name is checked against the models
+        (BOTH_ALIGN, '"r_hand"]', '"r_paw"]', build, ["actions[1] (align).effector", "'r_paw'"]),
+        (
+            BOTH_ALIGN,
+            '"right_armhole"]',
+            '"right_pocket"]',
+            build,
+            ["actions[1] (align).feature", "no feature 'right_pocket'"],
+        ),
+        (
+            BOTH_GRIP,
+            '"grip_right"]',
+            '"grip_middle"]',
+            build,
+            ["actions[1] (grip).feature", "no feature 'grip_middle'"],
+        ),
+    ],
+)
+def test_actions_of_several_effectors_refuse_lists_that_do_not_pair_up(
+    action, old, new, stage, parts
+):
+    assert_names(error_of(MINIMAL + replace(old, new, action), stage), *parts)
 
 
 HANGER_ROBOT = """
