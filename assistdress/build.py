@@ -15,6 +15,7 @@ from assistdress.scenario import Scenario, ScenarioError
 from humans import BodyShape, Human, ReferenceMotion, keyframes_from_tables
 from planners.action import param_names
 from planners.context import Actor, DressingContext, Effector
+from planners.limbs import TUBE_ENDS
 from robots import get_robot, robot_names
 from robots.kinematics import rot_axis, transform
 from robots.models import RobotModel
@@ -550,6 +551,20 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                 f"{where}.outward",
                 "needs 'side': the region the effector goes out of (e.g. side = \"torso\")",
             )
+        for name in act.get("guide") or ():
+            ends = TUBE_ENDS.get(name)
+            if ends is None:
+                raise _err(
+                    sc, f"{where}.guide", f"expected one of: {', '.join(TUBE_ENDS)}, got {name!r}"
+                )
+            missing = [f for f in ends if f not in m.garment.features]
+            if missing:
+                raise _err(
+                    sc,
+                    f"{where}.guide",
+                    f"garment {m.garment.name!r} has no {' or '.join(missing)} to guide "
+                    f"{name!r} along",
+                )
         anchor = act.get("anchor")
         if anchor is not None and anchor not in set(m.human.tree.bodies):
             raise _err(sc, f"{where}.anchor", f"unknown body segment {anchor!r}")

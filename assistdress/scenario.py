@@ -31,7 +31,13 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "max_distance_m": ((int, float), False, 0.12),
     },
     "release": {"actor": (str, False, "human"), "effector": ((str, list), True, None)},
-    "track": {"duration_s": ((int, float), True, None), "actors": (list, False, None)},
+    "track": {
+        "duration_s": ((int, float), True, None),
+        "actors": (list, False, None),
+        # effectors kept on their tube's axis (hands in sleeves, feet in leg tubes)
+        "guide": (list, False, None),
+        "guide_gain": ((int, float), False, 0.5),
+    },
     "idle": {"duration_s": ((int, float), True, None)},
     "align": {
         # a list of effectors (and as many features, and 'inside' regions): all at once

@@ -13,6 +13,14 @@ import numpy as np
 ARM_PARTS = ("clavicle", "shoulder", "elbow", "forearm", "wrist")
 LEG_PARTS = ("hip", "knee", "ankle")
 SPINE = ("spine_flexion", "spine_lateral", "spine_twist")
+# The tube an effector goes into, as the garment features at its two ends (opening, far
+# end): the line between their centroids is the tube's axis.
+TUBE_ENDS = {
+    "l_hand": ("left_armhole", "left_cuff"),
+    "r_hand": ("right_armhole", "right_cuff"),
+    "l_foot": ("waistband", "left_leg_opening"),
+    "r_foot": ("waistband", "right_leg_opening"),
+}
 
 
 def limb_joints(tree, effector: str, with_clavicle: bool = True) -> list[str]:

@@ -713,6 +713,22 @@ def test_actions_of_several_effectors_refuse_lists_that_do_not_pair_up(
     assert_names(error_of(MINIMAL + replace(old, new, action), stage), *parts)
 
 
+def test_a_guided_track_names_effectors_with_a_tube_to_follow():
+    guided = '[[actions]]\ntype = "track"\nduration_s = 1.0\nguide = ["l_hand", "r_hand"]\n'
+    build(MINIMAL + guided)
+    assert parse(MINIMAL + guided).actions[1].get("guide") == ("l_hand", "r_hand")
+    assert_names(
+        error_of(MINIMAL + guided.replace('"r_hand"]', '"r_paw"]'), build),
+        "actions[1] (track).guide",
+        "l_hand",
+        "'r_paw'",
+    )
+    vest = replace('kind = "robe"', 'kind = "vest"')  # armholes, but no sleeves to follow
+    assert_names(
+        error_of(vest + guided, build), "actions[1] (track).guide", "no left_cuff", "'l_hand'"
+    )
+
+
 HANGER_ROBOT = """
 [assistant]
 kind = "robot"
