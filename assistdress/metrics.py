@@ -260,6 +260,29 @@ def limb_dressed(
     return bool(fraction >= DRESSED_THRESHOLD and end_beyond > -END_TOLERANCE_M)
 
 
+def tube_axis_position(
+    point: np.ndarray, opening_pts: np.ndarray, end_pts: np.ndarray
+) -> tuple[float, float]:
+    """Where ``point`` (a hand, a foot) is along a tube's axis, the line from its opening's
+    centroid to its far end's: ``(along, off)``, ``along`` the share of the way from the
+    opening (0) to the end (1; below 0 before the opening, above 1 past the end) and ``off``
+    its distance from that line (m).
+
+    A hand that has crossed an armhole and goes down the sleeve's length but 8 cm off its
+    axis is beside the sleeve, or pressing its wall, not in it: the dressed fraction shows
+    this only once the arm is out again.
+    """
+    a = opening_pts.mean(axis=0)
+    axis = end_pts.mean(axis=0) - a
+    length = float(np.linalg.norm(axis))
+    if length < 1e-9:
+        return 0.0, float(np.linalg.norm(point - a))
+    u = axis / length
+    d = np.asarray(point, dtype=float) - a
+    along = float(d @ u)
+    return along / length, float(np.linalg.norm(d - along * u))
+
+
 def tool_speeds(times: np.ndarray, tool_positions: np.ndarray) -> np.ndarray:
     dt = np.diff(times)
     d = np.linalg.norm(np.diff(tool_positions, axis=0), axis=1)
@@ -274,11 +297,15 @@ def _joint_points(actor, q: np.ndarray, names) -> np.ndarray:
     return np.array([T[actor.tree.index(n), :3, 3] for n in names])
 
 
+def _effector_centre(actor, q: np.ndarray, eff) -> tuple[np.ndarray, np.ndarray]:
+    T = actor.fk(q) if hasattr(actor, "fk") else actor.tree.fk(q)
+    return T[eff.link, :3, :3] @ np.asarray(eff.center) + T[eff.link, :3, 3], T
+
+
 def effector_inside(actor, q: np.ndarray, eff, distal_joint: str, frame, tube) -> bool:
     """Whether ``tube``'s triangles surround the centre of end effector ``eff`` (a hand or
     foot of ``actor`` at pose ``q``), across the line from ``distal_joint`` to it."""
-    T = actor.fk(q) if hasattr(actor, "fk") else actor.tree.fk(q)
-    centre = T[eff.link, :3, :3] @ np.asarray(eff.center) + T[eff.link, :3, 3]
+    centre, T = _effector_centre(actor, q, eff)
     axis = centre - T[actor.tree.index(distal_joint), :3, 3]
     return bool(surrounded(centre[None], axis[None], frame, tube)[0])
 
@@ -353,6 +380,17 @@ def scenario_metrics(ctx, models, frames: np.ndarray, times: np.ndarray, traj: d
             ]
             out["history"][f"{limb}_effector_inside"] = inside
             out["limbs"][limb]["effector_inside_share"] = round(float(np.mean(inside)), 3)
+            # ... and where it is along its tube's axis, and how far off it
+            opening_ids = garment.features[opening].vertices
+            end_ids = garment.features[end].vertices
+            along_off = np.array(
+                [
+                    tube_axis_position(_effector_centre(human, q, eff)[0], f[opening_ids], f[end_ids])
+                    for q, f in zip(frame_q, frames, strict=True)
+                ]
+            )  # fmt: skip
+            out["history"][f"{limb}_effector_along"] = np.round(along_off[:, 0], 3).tolist()
+            out["history"][f"{limb}_effector_off_axis_m"] = np.round(along_off[:, 1], 4).tolist()
         dressed_limbs.append(ok)
     strain = np.array([edge_strain(garment.vertices, f, edges).max() for f in frames])
     out["max_edge_strain"] = round(float(strain.max()), 4)

@@ -193,6 +193,23 @@ def test_a_hand_counts_as_inside_only_where_the_sleeve_covers_it_not_the_wrist()
     assert not M.effector_inside(human, q, eff, "l_wrist_flexion", V, F)
 
 
+def test_tube_axis_position_is_the_share_along_the_tube_and_the_distance_off_its_axis():
+    ring = np.array(
+        [[0.0, np.cos(a), np.sin(a)] for a in np.linspace(0, 2 * np.pi, 12, endpoint=False)]
+    )
+    opening, end = 0.1 * ring, 0.08 * ring + [0.5, 0.0, 0.0]  # a tube along +x, 0.5 m long
+    assert M.tube_axis_position(np.array([0.25, 0.0, 0.0]), opening, end) == pytest.approx(
+        (0.5, 0.0)
+    )
+    along, off = M.tube_axis_position(np.array([0.4, 0.03, -0.04]), opening, end)
+    assert along == pytest.approx(0.8) and off == pytest.approx(0.05)
+    # before the opening and past the end: below 0 and above 1
+    assert M.tube_axis_position(np.array([-0.1, 0.0, 0.2]), opening, end) == pytest.approx(
+        (-0.2, 0.2)
+    )
+    assert M.tube_axis_position(np.array([0.75, 0.0, 0.0]), opening, end)[0] == pytest.approx(1.5)
+
+
 def test_head_clearance_is_the_surface_gap_and_goes_negative_inside_the_head():
     head = np.array([[[0.0, 0.0, 1.65], [0.0, 0.0, 1.5]]] * 3)  # head and neck, 3 frames
     head_r = np.array([0.1, 0.05])

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from assistdress.runner import run_scenario
@@ -52,6 +53,13 @@ def test_each_hand_gets_into_its_sleeve_and_the_collar_ends_behind_the_neck(coar
         assert m["limbs"][limb]["effector_inside_share"] == pytest.approx(
             sum(inside) / len(inside), abs=1e-3
         )
+        # where the hand is in its sleeve it lies between the armhole and the cuff, near the
+        # sleeve's axis (the sleeve is about 0.1 m across the arm)
+        along = np.array(m["history"][f"{limb}_effector_along"])
+        off = np.array(m["history"][f"{limb}_effector_off_axis_m"])
+        assert len(along) == len(off) == len(inside)
+        assert np.all((along[inside] > -0.25) & (along[inside] < 1.25)), along[inside]
+        assert np.all(off[inside] < 0.2), off[inside]
     assert m["collar_behind_neck"]
     assert m["final_penetration"]["fraction_over_5mm"] < 0.01
 
