@@ -505,7 +505,8 @@ def _assistant_metrics(ctx, traj: dict, human_frame_q) -> dict:
 
 def write_plots(folder: Path, metrics: dict) -> None:
     """``progress.png``: dressed fraction per limb (with a strip below zero where its hand
-    or foot is inside the tube) and largest edge strain over time."""
+    or foot is inside the tube), how far each hand or foot is off its tube's axis, and the
+    largest edge strain over time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -514,7 +515,10 @@ def write_plots(folder: Path, metrics: dict) -> None:
     hist = metrics.get("history", {})
     if not hist.get("times"):
         return
-    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5), sharex=True)
+    off_axis = [limb for limb in LIMBS if f"{limb}_effector_off_axis_m" in hist]
+    rows = 3 if off_axis else 2
+    fig, axes = plt.subplots(rows, 1, figsize=(7, 2.5 * rows), sharex=True)
+    ax1, ax2 = axes[0], axes[-1]
     t = hist["times"]
     for limb in LIMBS:
         if limb in hist:
@@ -535,6 +539,15 @@ def write_plots(folder: Path, metrics: dict) -> None:
     ax1.set_ylim(-0.14, 1.02)
     ax1.legend(loc="upper left", fontsize=8)
     ax1.set_title(f"{metrics['scenario']}: {metrics['triangles']} triangles")
+    if off_axis:  # how far each hand (foot) is from its tube's axis
+        for limb in off_axis:  # drawn where it is along the tube, not before or past it
+            off = np.array(hist[f"{limb}_effector_off_axis_m"], dtype=float)
+            along = np.array(hist.get(f"{limb}_effector_along", np.zeros(len(off))), dtype=float)
+            off[(along < -0.25) | (along > 1.25)] = np.nan
+            axes[1].plot(t, off, label=limb.replace("_", " "))
+        axes[1].set_ylabel("hand / foot off its\ntube's axis, along it (m)")
+        axes[1].set_ylim(bottom=0.0)
+        axes[1].legend(loc="upper left", fontsize=8)
     ax2.plot(t, hist.get("max_edge_strain", []), color="tab:red")
     ax2.set_ylabel("largest edge strain")
     ax2.set_xlabel("simulated time (s)")
