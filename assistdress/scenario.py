@@ -37,6 +37,8 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         # effectors kept on their tube's axis (hands in sleeves, feet in leg tubes)
         "guide": (list, False, None),
         "guide_gain": ((int, float), False, 0.5),
+        # ... and each one's parent joint (wrist, ankle) too: it points along the tube
+        "guide_wrist": (bool, False, False),
     },
     "idle": {"duration_s": ((int, float), True, None)},
     "align": {

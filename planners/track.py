@@ -11,7 +11,10 @@ tracked pose is corrected every control step so that each guided effector stays 
 tube's axis (the line from the opening's centroid to the far end's, from the cloth as it
 is now): a collision-free IK solve of that limb's joints, the tracked pose as its
 reference, puts the effector ``guide_gain`` of the way from where the tracked pose has it
-to the axis (1: on the axis), within the joint-speed limits of a step.
+to the axis (1: on the axis), within the joint-speed limits of a step. With
+``guide_wrist`` the effector's parent joint (the wrist, the ankle) is moved toward the axis
+the same way, so that the hand points along the tube rather than across it (a hand on the
+axis with its wrist 4-7 cm off pokes the sleeve's wall).
 """
 
 from __future__ import annotations
@@ -99,6 +102,7 @@ class Track(Action):
         if person not in self.actors:
             raise ActionFailed("track: 'guide' needs the person to be tracking")
         self.guide_gain = float(self.param("guide_gain", 0.5))
+        self.guide_wrist = bool(self.param("guide_wrist", False))
         for name in effectors:
             if name not in TUBE_ENDS:
                 raise ActionFailed(
@@ -123,7 +127,11 @@ class Track(Action):
     @staticmethod
     def _radial(T, e, a, u, length) -> np.ndarray:
         """The effector's offset from the axis segment, perpendicular to it."""
-        p = T[e.link, :3, :3] @ e.center + T[e.link, :3, 3]
+        return Track._radial_of(T[e.link, :3, :3] @ e.center + T[e.link, :3, 3], a, u, length)
+
+    @staticmethod
+    def _radial_of(p, a, u, length) -> np.ndarray:
+        """Point ``p``'s offset from the axis segment from ``a`` along ``u``."""
         return (p - a) - float(np.clip((p - a) @ u, 0.0, length)) * u
 
     def _guided(self, ctx, person, q_track: np.ndarray) -> np.ndarray:
@@ -139,6 +147,14 @@ class Track(Action):
             p = T[e.link, :3, :3] @ e.center + T[e.link, :3, 3]
             radial = self._radial(T, e, a, u, length)
             targets.append(PositionTarget(e.link, e.center, p - self.guide_gain * radial, 1e4))
+            if self.guide_wrist:  # its parent joint too: the hand (foot) points along the tube
+                j = T[e.parent_joint_link, :3, 3]
+                radial_j = self._radial_of(j, a, u, length)
+                targets.append(
+                    PositionTarget(
+                        e.parent_joint_link, np.zeros(3), j - self.guide_gain * radial_j, 1e4
+                    )
+                )
         q = self.guide_ik.solve(
             person.q, self.guide_joints, targets, q_ref=q_track, dt=ctx.control_dt
         ).q

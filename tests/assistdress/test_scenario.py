@@ -727,6 +727,11 @@ def test_a_guided_track_names_effectors_with_a_tube_to_follow():
     assert_names(
         error_of(vest + guided, build), "actions[1] (track).guide", "no left_cuff", "'l_hand'"
     )
+    build(MINIMAL + guided + "guide_wrist = true\n")
+    wrist_alone = '[[actions]]\ntype = "track"\nduration_s = 1.0\nguide_wrist = true\n'
+    assert_names(
+        error_of(MINIMAL + wrist_alone, build), "actions[1] (track).guide_wrist", "needs 'guide'"
+    )
 
 
 HANGER_ROBOT = """

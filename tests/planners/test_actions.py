@@ -287,39 +287,38 @@ def test_a_grip_out_of_reach_fails_and_glues_nothing(human):
     assert near.update(ctx) and near.record.status == "done" and len(glued) == 1
 
 
-def test_a_guided_track_keeps_the_hand_nearer_its_sleeves_axis(human):
+def _guided_track(human, guide, **params):
+    """A 1 s Track of the left elbow beside a vertical sleeve 6 cm off the hand: the Track,
+    its poses, and how far the hand and the wrist end from the sleeve's axis."""
     from sim.garment import Feature
 
     q0 = human.standing()
     motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, {"l_elbow": 0.6})])
+    actor = _actor(human, q0, motion)
+    hand = actor.effector_position("l_hand")
+    # a vertical sleeve 6 cm beside the hand: a ring above it, a cuff below
+    ring = np.array([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.03, 0], [0, -0.03, 0]])
+    top, bottom = hand + [0.0, 0.06, 0.25], hand + [0.0, 0.06, -0.35]
+    cloth = SimpleNamespace(positions=lambda: np.vstack([top + ring, bottom + ring]))
+    features = {
+        "left_armhole": Feature("left_armhole", "loop", np.arange(4)),
+        "left_cuff": Feature("left_cuff", "loop", np.arange(4, 8)),
+    }
+    garment = SimpleNamespace(feature=features.__getitem__)
+    ctx = DressingContext(
+        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
+    )
+    track = Track(_spec("track", duration_s=1.0, actors=None, guide=guide, **params))
+    track.start(ctx)
+    poses = _play(track, ctx, actor)
+    wrist = actor.fk()[actor.effector("l_hand").parent_joint_link, :3, 3]
+    off = actor.effector_position("l_hand") - top
+    return track, poses, float(np.linalg.norm(off[:2])), float(np.linalg.norm((wrist - top)[:2]))
 
-    def run(guide):
-        actor = _actor(human, q0, motion)
-        hand = actor.effector_position("l_hand")
-        # a vertical sleeve 6 cm beside the hand: a ring above it, a cuff below
-        ring = np.array([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.03, 0], [0, -0.03, 0]])
-        top, bottom = hand + [0.0, 0.06, 0.25], hand + [0.0, 0.06, -0.35]
-        cloth = SimpleNamespace(positions=lambda: np.vstack([top + ring, bottom + ring]))
-        features = {
-            "left_armhole": Feature("left_armhole", "loop", np.arange(4)),
-            "left_cuff": Feature("left_cuff", "loop", np.arange(4, 8)),
-        }
-        garment = SimpleNamespace(feature=features.__getitem__)
-        ctx = DressingContext(
-            SimpleNamespace(cloth=cloth),
-            garment,
-            {"human": actor},
-            1 / 60,
-            np.random.default_rng(0),
-        )
-        track = Track(_spec("track", duration_s=1.0, actors=None, guide=guide, guide_gain=0.5))
-        track.start(ctx)
-        poses = _play(track, ctx, actor)
-        off = actor.effector_position("l_hand") - top
-        return track, poses, float(np.linalg.norm(off[:2]))  # from the vertical axis
 
-    plain, plain_poses, plain_off = run(None)
-    guided, poses, off = run(("l_hand",))
+def test_a_guided_track_keeps_the_hand_nearer_its_sleeves_axis(human):
+    plain, plain_poses, plain_off, _ = _guided_track(human, None, guide_gain=0.5)
+    guided, poses, off, _ = _guided_track(human, ("l_hand",), guide_gain=0.5)
     assert plain_off > 0.05  # the reference alone keeps the hand off the axis
     # guided, it is brought half-way (guide_gain) from the tracked pose's hand to the axis
     assert off == pytest.approx(0.5 * plain_off, rel=0.1), (off, plain_off)
@@ -332,6 +331,20 @@ def test_a_guided_track_keeps_the_hand_nearer_its_sleeves_axis(human):
     # only the guided arm's joints differ from the plain track's
     moved = np.abs(poses[-1] - plain_poses[-1]) > 1e-6
     assert all(n.startswith("l_") for n in np.array(human.tree.joint_names)[moved])
+
+
+def test_a_track_guiding_the_wrist_too_points_the_hand_along_the_sleeve(human):
+    _, _, plain_hand, plain_wrist = _guided_track(human, None)
+    _, _, hand_only, wrist_free = _guided_track(human, ("l_hand",), guide_gain=1.0)
+    _, poses, hand, wrist = _guided_track(human, ("l_hand",), guide_gain=1.0, guide_wrist=True)
+    assert plain_hand > 0.05 and plain_wrist > 0.05
+    # the hand alone on the axis leaves the wrist (the forearm) off it; with the wrist
+    # guided as well both end near the axis, the hand pointing along the sleeve
+    assert hand_only < 0.01 and wrist_free > 0.02, (hand_only, wrist_free)
+    assert hand < 0.02 and wrist < 0.5 * wrist_free, (hand, wrist, wrist_free)
+    steps = np.abs(np.diff(np.array(poses), axis=0)).max(axis=0)
+    assert np.all(steps <= human.tree.max_velocity / 60 + 1e-9)  # speed limits
+    assert max(human.tree.penetration(q, human.collision_pairs) for q in poses) <= 1e-3
 
 
 def test_a_grip_of_both_hands_glues_both_in_one_step_or_neither(human):
