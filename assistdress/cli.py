@@ -11,12 +11,12 @@ assistdress hw dry-run|play ...    see ``assistdress hw --help``
 from __future__ import annotations
 
 import argparse
-import contextlib
 import dataclasses
 import json
-import signal
 import sys
 from pathlib import Path
+
+from assistdress.pool import sigterm_as_interrupt
 
 DEFAULT_SCENARIO = "robe-assisted"
 
@@ -114,25 +114,6 @@ def _scenario(args):
     return sc
 
 
-@contextlib.contextmanager
-def _terminate_as_interrupt():
-    """SIGTERM (a batch scheduler's or ``timeout``'s stop) ends a run as Ctrl-C does: the
-    runner writes everything recorded so far, with status ``interrupted``."""
-
-    def on_term(signum, frame):
-        raise KeyboardInterrupt("terminated (SIGTERM)")
-
-    try:
-        previous = signal.signal(signal.SIGTERM, on_term)
-    except ValueError:  # not the main thread: leave signals alone
-        yield
-        return
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
-
-
 def cmd_run(args) -> int:
     from assistdress.report import summary_table
     from assistdress.runner import run_scenario
@@ -142,7 +123,7 @@ def cmd_run(args) -> int:
         f"assistdress: running {sc.name} ({sc.garment.kind or sc.garment.file}, {sc.garment.triangles} triangles)",
         file=sys.stderr,
     )
-    with _terminate_as_interrupt():
+    with sigterm_as_interrupt():
         res = run_scenario(
             sc,
             out_root=args.out,

@@ -15,8 +15,10 @@ as each case finishes, so callers can append it to a results file at once.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import os
+import signal
 import sys
 import time
 import traceback
@@ -26,6 +28,26 @@ from multiprocessing.connection import wait
 from typing import Any
 
 KILL_GRACE_S = 2.0
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt():
+    """SIGTERM (a batch scheduler's, ``timeout``'s or ``kill``'s stop) ends the command as
+    Ctrl-C does: a run writes everything recorded so far (status ``interrupted``), and a
+    pool of workers is stopped instead of left running without its parent."""
+
+    def on_term(signum, frame):
+        raise KeyboardInterrupt("terminated (SIGTERM)")
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except ValueError:  # not the main thread: leave signals alone
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from assistdress import blas_kernels
-from assistdress.pool import Job, JobResult, execute
+from assistdress.pool import Job, JobResult, execute, sigterm_as_interrupt
 from assistdress.scenario import ScenarioError
 
 SUITES = resources.files("assistdress") / "suites"
@@ -736,15 +736,16 @@ def cmd_regress(args) -> int:
         return 0
     for note in suite.notes:
         print(f"{suite.name}: {note}", file=sys.stderr)
-    outcomes = run_suite(
-        suite,
-        baselines=args.baselines,
-        out_dir=args.out,
-        workers=args.jobs,
-        ray_address=args.ray,
-        only=args.case,
-        timeout_s=args.timeout_s,
-    )
+    with sigterm_as_interrupt():  # a killed suite stops its workers too
+        outcomes = run_suite(
+            suite,
+            baselines=args.baselines,
+            out_dir=args.out,
+            workers=args.jobs,
+            ray_address=args.ray,
+            only=args.case,
+            timeout_s=args.timeout_s,
+        )
     print(table(outcomes, all_rows=args.all))
     print(summary(suite, outcomes))
     if args.update_baselines:

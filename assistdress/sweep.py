@@ -25,7 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from assistdress.pool import Job, JobResult, execute
+from assistdress.pool import Job, JobResult, execute, sigterm_as_interrupt
 from assistdress.regress import COMPLETED, append_jsonl, flatten
 from assistdress.variations import VariationError
 
@@ -337,17 +337,18 @@ def cmd_sweep(args) -> int:
     out = Path(args.out or Path("runs") / "sweep" / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
     n = math.prod(len(v) for _, v in varies)
     print(f"sweep {args.scenario}: {n} point(s) into {out}", file=sys.stderr)
-    rows = run_sweep(
-        args.scenario,
-        varies,
-        out,
-        max_sim_s=args.max_sim_s,
-        workers=args.jobs,
-        ray_address=args.ray,
-        timeout_s=args.timeout_s,
-        metric=args.metric,
-        video=args.video,
-    )
+    with sigterm_as_interrupt():  # a killed sweep stops its workers too
+        rows = run_sweep(
+            args.scenario,
+            varies,
+            out,
+            max_sim_s=args.max_sim_s,
+            workers=args.jobs,
+            ray_address=args.ray,
+            timeout_s=args.timeout_s,
+            metric=args.metric,
+            video=args.video,
+        )
     print(summary_table(rows, [k for k, _ in varies], args.metric))
     print(f"table: {out / 'results.csv'} and {out / 'results.jsonl'}; plot: {out / 'sweep.png'}")
     return 0 if all(r["completed"] for r in rows) else 1

@@ -178,3 +178,71 @@ def test_real_sweep_and_bench_report(tmp_path, capsys):
     md = (report / "report.md").read_text()
     assert "Table 2" in md and "robe" in md and "ms/step" in md
     assert (report / "cost_vs_triangles.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def _children(pid: int) -> list[int]:
+    """Processes whose parent is ``pid`` (Linux /proc)."""
+    kids = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat.parent.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
+@pytest.mark.sim
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
+def test_a_terminated_sweep_stops_its_workers(tmp_path):
+    # `kill` (SIGTERM) to the sweep alone, not its process group: the workers must not go
+    # on simulating without their parent.
+    import os
+    import signal
+    import time
+
+    log = tmp_path / "out.txt"
+    with log.open("wb") as sink:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "assistdress.cli", "sweep", "robe-assisted", "--jobs", "1"]
+            + ["--vary", "garment.triangles=300", "--out", str(tmp_path / "sweep")],
+            cwd=ROOT,
+            stdout=sink,
+            stderr=subprocess.STDOUT,
+            env={**os.environ, "PYTHONPATH": str(ROOT)},
+        )
+    workers: list[int] = []
+    try:
+        deadline = time.monotonic() + 120
+        logs: list[Path] = []
+        while time.monotonic() < deadline and proc.poll() is None:
+            logs = list(tmp_path.glob("sweep/*/run.log"))
+            if logs and "start action 1" in logs[0].read_text():
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None and logs, log.read_text()
+        workers = [p for p in _children(proc.pid) if _alive(p)]
+        assert workers  # the point's run, in a process of its own
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and any(_alive(p) for p in workers):
+            time.sleep(0.1)
+        left = [p for p in workers if _alive(p)]
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        for p in workers:  # leave nothing running, whatever happened
+            if _alive(p):
+                os.kill(p, signal.SIGKILL)
+    assert proc.returncode != 0, log.read_text()
+    assert not left, f"workers {left} still running after the sweep was terminated"
