@@ -21,9 +21,10 @@ pytestmark = pytest.mark.sim
 CASES = {
     # scenario: (triangles, simulated seconds: past the robot's first motion)
     # into the lift (each holds still while the arms go in)
-    # 396 triangles: with its bending scaled to the 1324-triangle material (as shipped) the
-    # 320-triangle robe's right arm is 0% in at 9 s (62% unscaled), the 396 one's 79%
-    "robe-robot-ur5e": (400, 9.0),
+    # 588 triangles: with each hand and wrist guided along its sleeve's axis (as shipped)
+    # both arms are 79% in at 9 s; the 396-triangle robe's sleeves do not ride up (25% / 50%
+    # at the end)
+    "robe-robot-ur5e": (540, 9.0),
     # 564 triangles: at 452 a 4e-15 rad change of the robot's path took the right arm
     # from 58% to 33% at 9 s; at 564 both are 83% either way
     "robe-robot-dynamixel": (560, 9.0),
@@ -73,8 +74,8 @@ def test_the_robot_trajectory_passes_the_hardware_safety_check(robot_run):
 
 def test_the_valet_gets_both_arms_into_their_sleeves(robot_run):
     _, _, res = robot_run
-    # By 9 s the lift has brought both sleeves up both arms (the UR5e at 396 triangles:
-    # 75% / 79%; the one-arm-after-the-other valet of session 13 had the right arm at 0%
+    # By 9 s the lift has brought both sleeves up both arms (the UR5e at 588 triangles:
+    # 79% / 79%; the one-arm-after-the-other valet of session 13 had the right arm at 0%
     # at 320; the OpenMANIPULATOR-X at 564: 83% / 83%, session 13's collar hold 0% / 0%).
     limbs = res.metrics["limbs"]
     assert limbs["left_arm"]["dressed_fraction"] >= 0.5, limbs["left_arm"]
