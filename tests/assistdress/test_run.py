@@ -214,14 +214,13 @@ def test_cli_check(tmp_path, capsys):
     assert "broken.toml: not valid TOML" in capsys.readouterr().err
 
 
-def test_a_terminated_run_still_writes_its_folder(tmp_path):
+def test_a_terminated_run_still_writes_its_folder(tmp_path, wait_for_log):
     # SIGTERM (from a scheduler or `timeout`) ends a run like Ctrl-C: what was recorded is
     # written, with the reason, and the command exits non-zero.
     import os
     import signal
     import subprocess
     import sys
-    import time
 
     root = Path(__file__).resolve().parents[2]
     proc = subprocess.Popen(
@@ -233,13 +232,7 @@ def test_a_terminated_run_still_writes_its_folder(tmp_path):
         env={**os.environ, "PYTHONPATH": str(root)},
     )
     try:
-        deadline = time.monotonic() + 120
-        logs: list[Path] = []
-        while time.monotonic() < deadline and proc.poll() is None:
-            logs = list(tmp_path.glob("*/run.log"))
-            if logs and "start action 2" in logs[0].read_text():
-                break
-            time.sleep(0.2)
+        logs = wait_for_log(proc, tmp_path, "*/run.log", "start action 2")
         assert proc.poll() is None, proc.stdout.read().decode()
         proc.send_signal(signal.SIGTERM)
         out, _ = proc.communicate(timeout=60)

@@ -203,7 +203,7 @@ def _alive(pid: int) -> bool:
 
 @pytest.mark.sim
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads /proc")
-def test_a_terminated_sweep_stops_its_workers(tmp_path):
+def test_a_terminated_sweep_stops_its_workers(tmp_path, wait_for_log):
     # `kill` (SIGTERM) to the sweep alone, not its process group: the workers must not go
     # on simulating without their parent.
     import os
@@ -222,13 +222,7 @@ def test_a_terminated_sweep_stops_its_workers(tmp_path):
         )
     workers: list[int] = []
     try:
-        deadline = time.monotonic() + 120
-        logs: list[Path] = []
-        while time.monotonic() < deadline and proc.poll() is None:
-            logs = list(tmp_path.glob("sweep/*/run.log"))
-            if logs and "start action 1" in logs[0].read_text():
-                break
-            time.sleep(0.2)
+        logs = wait_for_log(proc, tmp_path, "sweep/*/run.log", "start action 1")
         assert proc.poll() is None and logs, log.read_text()
         workers = [p for p in _children(proc.pid) if _alive(p)]
         assert workers  # the point's run, in a process of its own
