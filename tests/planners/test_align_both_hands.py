@@ -8,6 +8,7 @@ its own armhole; the action ends when both have.
 from __future__ import annotations
 
 import json
+import re
 
 import pytest
 
@@ -44,9 +45,9 @@ time_limit_s = 4.0
 def both_run(tmp_path_factory):
     text = (SHIPPED / "robe-robot-ur5e.toml").read_text()
     assert ONE_AFTER_THE_OTHER in text, "the valet's two Aligns changed: update this test"
-    text = text.replace(ONE_AFTER_THE_OTHER, TOGETHER).replace(
-        "triangles = 1300", "triangles = 350"
-    )
+    text, n = re.subn(r"^triangles = \d+", "triangles = 350", text, count=1, flags=re.M)
+    assert n == 1, "the valet's [garment] triangles line changed: update this test"
+    text = text.replace(ONE_AFTER_THE_OTHER, TOGETHER)
     folder = tmp_path_factory.mktemp("both-hands")
     path = folder / "valet-both-hands.toml"
     path.write_text(text)
