@@ -99,8 +99,6 @@ def _child(fn, arg, conn) -> None:
 
 def _signal_reason(code: int | None) -> str:
     if code is not None and code < 0:
-        import signal
-
         try:
             return f"worker killed by {signal.Signals(-code).name}"
         except ValueError:
