@@ -565,7 +565,9 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                     f"garment {m.garment.name!r} has no {' or '.join(missing)} to guide "
                     f"{name!r} along",
                 )
-        if act.type == "track" and act.get("guide_wrist") and not act.get("guide"):
+        if act.get("guide") and act.get("actor", "human") != "human":
+            raise _err(sc, f"{where}.guide", 'guides the person\'s limbs: needs actor = "human"')
+        if act.get("guide_wrist") and not act.get("guide"):
             raise _err(sc, f"{where}.guide_wrist", "needs 'guide': the effectors to guide")
         anchor = act.get("anchor")
         if anchor is not None and anchor not in set(m.human.tree.bodies):

@@ -77,6 +77,10 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "reach_m": ((int, float), False, 0.2),
         "duration_s": ((int, float), False, 1.5),
         "spine": (bool, False, True),
+        # as Track's: effectors kept on their tube's axis while the limb straightens
+        "guide": (list, False, None),
+        "guide_gain": ((int, float), False, 0.5),
+        "guide_wrist": (bool, False, False),
     },
 }
 ACTION_TYPES = tuple(ACTION_KEYS)

@@ -7,14 +7,9 @@ blended path is checked with the sphere model (Eq. 1) and, where it would pass a
 through the body, replaced by a collision-free RRT path to the reference.
 
 With ``guide`` (effectors inside tubes: hands in sleeves, feet in leg tubes) the person's
-tracked pose is corrected every control step so that each guided effector stays on its
-tube's axis (the line from the opening's centroid to the far end's, from the cloth as it
-is now): a collision-free IK solve of that limb's joints, the tracked pose as its
-reference, puts the effector ``guide_gain`` of the way from where the tracked pose has it
-to the axis (1: on the axis), within the joint-speed limits of a step. With
-``guide_wrist`` the effector's parent joint (the wrist, the ankle) is moved toward the axis
-the same way, so that the hand points along the tube rather than across it (a hand on the
-axis with its wrist 4-7 cm off pokes the sleeve's wall).
+tracked pose is corrected every control step so that each guided effector stays near its
+tube's axis, ``guide_gain`` of the way onto it (``guide_wrist``: its wrist or ankle too):
+:class:`planners.guide.AxisGuide`.
 """
 
 from __future__ import annotations
@@ -91,79 +86,15 @@ class Track(Action):
         return path
 
     def _start_guides(self, ctx) -> None:
-        from planners.ik import CollisionFreeIK
-        from planners.limbs import TUBE_ENDS, limb_joints
+        from planners.guide import guide_for
 
-        self.guides = []
-        effectors = param_names(self.param("guide"))
-        if not effectors:
+        self.guide = None
+        if not param_names(self.param("guide")):
             return
         person = ctx.actor("human")
         if person not in self.actors:
             raise ActionFailed("track: 'guide' needs the person to be tracking")
-        self.guide_gain = float(self.param("guide_gain", 0.5))
-        self.guide_wrist = bool(self.param("guide_wrist", False))
-        for name in effectors:
-            if name not in TUBE_ENDS:
-                raise ActionFailed(
-                    f"track: cannot guide {name!r}; expected one of: {', '.join(TUBE_ENDS)}"
-                )
-            opening, end = (ctx.garment.feature(f) for f in TUBE_ENDS[name])
-            self.guides.append((person.effector(name), opening, end))
-        self.guide_joints = [j for e, _, _ in self.guides for j in limb_joints(person.tree, e.name)]
-        self.guide_ik = CollisionFreeIK(person.tree, person.pairs, base=person.base)
-        self.guide_offsets = {e.name: [] for e, _, _ in self.guides}
-
-    def _axes(self, ctx):
-        """Each guided effector's tube axis now: (effector, start, unit direction, length)."""
-        cloth = ctx.cloth.positions()
-        for e, opening, end in self.guides:
-            a = cloth[opening.vertices].mean(axis=0)
-            axis = cloth[end.vertices].mean(axis=0) - a
-            length = float(np.linalg.norm(axis))
-            if length > 1e-6:
-                yield e, a, axis / length, length
-
-    @staticmethod
-    def _radial(T, e, a, u, length) -> np.ndarray:
-        """The effector's offset from the axis segment, perpendicular to it."""
-        return Track._radial_of(T[e.link, :3, :3] @ e.center + T[e.link, :3, 3], a, u, length)
-
-    @staticmethod
-    def _radial_of(p, a, u, length) -> np.ndarray:
-        """Point ``p``'s offset from the axis segment from ``a`` along ``u``."""
-        return (p - a) - float(np.clip((p - a) @ u, 0.0, length)) * u
-
-    def _guided(self, ctx, person, q_track: np.ndarray) -> np.ndarray:
-        """``q_track`` with each guided effector moved toward its tube's axis."""
-        from planners.ik import PositionTarget
-
-        axes = list(self._axes(ctx))
-        if not axes:
-            return q_track
-        T = person.fk(q_track)
-        targets = []
-        for e, a, u, length in axes:
-            p = T[e.link, :3, :3] @ e.center + T[e.link, :3, 3]
-            radial = self._radial(T, e, a, u, length)
-            targets.append(PositionTarget(e.link, e.center, p - self.guide_gain * radial, 1e4))
-            if self.guide_wrist:  # its parent joint too: the hand (foot) points along the tube
-                j = T[e.parent_joint_link, :3, 3]
-                radial_j = self._radial_of(j, a, u, length)
-                targets.append(
-                    PositionTarget(
-                        e.parent_joint_link, np.zeros(3), j - self.guide_gain * radial_j, 1e4
-                    )
-                )
-        q = self.guide_ik.solve(
-            person.q, self.guide_joints, targets, q_ref=q_track, dt=ctx.control_dt
-        ).q
-        T = person.fk(q)
-        for e, a, u, length in axes:  # how far off its axis each one is commanded
-            self.guide_offsets[e.name].append(
-                float(np.linalg.norm(self._radial(T, e, a, u, length)))
-            )
-        return q
+        self.guide = guide_for(self, ctx, person)
 
     def update(self, ctx) -> bool:
         tau = ctx.time + ctx.control_dt - self.t0
@@ -177,16 +108,12 @@ class Track(Action):
                 q = ref
             else:
                 q = ref + offset * (1.0 - smoothstep(tau / blend))
-            if self.guides and a.name == "human":
-                q = self._guided(ctx, a, q)
+            if self.guide is not None and a is self.guide.person:
+                q = self.guide.correct(ctx, q)
             a.command(q)
             a.clock = clock0 + min(tau, self.duration)
-        if tau >= self.duration - 1e-9 and self.guides:
-            self.record.details["guide_off_axis_m"] = {
-                n: {"first": round(v[0], 4), "last": round(v[-1], 4), "max": round(max(v), 4)}
-                for n, v in self.guide_offsets.items()
-                if v
-            }
+        if tau >= self.duration - 1e-9 and self.guide is not None:
+            self.record.details["guide_off_axis_m"] = self.guide.summary()
         if tau >= self.duration - 1e-9:
             return self.finish(ctx)
         return False

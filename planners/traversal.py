@@ -2,7 +2,11 @@
 
 Paper section 5.2: "unlike alignment, the feedback from the state of cloth does not play
 an important role during traversal. We therefore use a feed-forward controller that plans
-the joint trajectory for the entire action at the beginning of the traversal."
+the joint trajectory for the entire action at the beginning of the traversal." A
+traversal with ``guide`` (Stretch) adds one piece of feedback to it: each control step the
+planned pose is corrected so that the guided hands (feet) stay near their tubes' axes
+(:class:`planners.guide.AxisGuide`), which on a fine cloth keeps a straightening arm from
+leaving its sleeve.
 """
 
 from __future__ import annotations
@@ -39,11 +43,19 @@ class FollowPath(Action):
             self.record.details["planned_peaks"] = {k: round(v, 3) for k, v in peaks.items()}
         self.t0 = ctx.time
         self.record.details.setdefault("planned_duration_s", round(self.path.duration, 3))
+        from planners.guide import guide_for
+
+        self.guide = guide_for(self, ctx, self.actor)  # ``guide``: effectors kept on axis
 
     def update(self, ctx) -> bool:
         tau = ctx.time + ctx.control_dt - self.t0
-        self.actor.command(self.path.at(tau))
+        q = self.path.at(tau)
+        if self.guide is not None:
+            q = self.guide.correct(ctx, q)
+        self.actor.command(q)
         if tau >= self.path.duration - 1e-9:
+            if self.guide is not None:
+                self.record.details["guide_off_axis_m"] = self.guide.summary()
             return self.finish(ctx)
         return False
 

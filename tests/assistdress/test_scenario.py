@@ -734,6 +734,29 @@ def test_a_guided_track_names_effectors_with_a_tube_to_follow():
     )
 
 
+def test_a_guided_stretch_guides_the_persons_own_limbs():
+    stretch = (
+        '[[actions]]\ntype = "stretch"\neffector = "l_hand"\nanchor = "r_clavicle"\n'
+        'guide = ["l_hand"]\nguide_gain = 1.0\nguide_wrist = true\n'
+    )
+    build(MINIMAL + stretch)
+    assert parse(MINIMAL + stretch).actions[1].get("guide") == ("l_hand",)
+    helper = replace(
+        "[motion]", '[assistant]\nkind = "human"\nposition = [-0.75, 0.0, 0.0]\n[motion]'
+    )
+    build(helper + stretch)
+    assert_names(
+        error_of(helper + stretch + 'actor = "assistant"\n', build),
+        "actions[1] (stretch).guide",
+        'actor = "human"',
+    )
+    assert_names(
+        error_of(MINIMAL + stretch.replace('guide = ["l_hand"]\n', ""), build),
+        "actions[1] (stretch).guide_wrist",
+        "needs 'guide'",
+    )
+
+
 HANGER_ROBOT = """
 [assistant]
 kind = "robot"

@@ -804,3 +804,74 @@ def test_a_stretch_with_the_spine_held_moves_the_limb_alone(human):
         moved[held] = np.abs(path.poses[:, spine] - q[spine]).max()
     assert moved[True] == 0.0  # the trunk stays exactly where it was
     assert moved[False] > np.radians(2)  # free, the spine helps the reach
+
+
+def _guided_stretch(human, guide, **params):
+    """A Stretch of the left arm reaching back (along the line from the right shoulder to
+    the hand) in a straight sleeve along that line whose axis runs 6 cm beside the hand:
+    the Stretch, its poses, how far the hand and the wrist end from the sleeve's axis, and
+    how far the hand went along it."""
+    from planners.guide import radial_of
+    from planners.stretch import Stretch
+    from sim.garment import Feature
+
+    reach_back = {"l_shoulder_flexion": -1.0, "l_shoulder_rotation": 1.2, "l_elbow": 1.6}
+    q = human.pose(reach_back, human.standing())
+    actor = _actor(human, q)
+    hand = actor.effector_position("l_hand")
+    anchor = actor.fk()[human.tree.body_link("r_clavicle"), :3, 3]
+    along = (hand - anchor) / np.linalg.norm(hand - anchor)
+    side = np.cross(along, [0.0, 0.0, 1.0])
+    side /= np.linalg.norm(side)
+    a, b = hand - 0.1 * along + 0.06 * side, hand + 0.4 * along + 0.06 * side
+    u = np.cross(along, side)
+    ring = 0.05 * np.array([side, -side, u, -u])
+    cloth = SimpleNamespace(positions=lambda: np.vstack([a + ring, b + ring]))
+    features = {
+        "left_armhole": Feature("left_armhole", "loop", np.arange(4)),
+        "left_cuff": Feature("left_cuff", "loop", np.arange(4, 8)),
+    }
+    garment = SimpleNamespace(feature=features.__getitem__)
+    ctx = DressingContext(
+        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
+    )
+    stretch = Stretch(
+        _spec("stretch", actor="human", effector="l_hand", anchor="r_clavicle", reach_m=0.25, duration_s=1.0, guide=guide, **params)
+    )  # fmt: skip
+    stretch.start(ctx)
+    poses = _play(stretch, ctx, actor)
+    wrist = actor.fk()[actor.effector("l_hand").parent_joint_link, :3, 3]
+    n = np.linalg.norm(b - a)
+    off = [
+        float(np.linalg.norm(radial_of(p, a, (b - a) / n, n)))
+        for p in (actor.effector_position("l_hand"), wrist)
+    ]
+    return stretch, poses, off[0], off[1], (actor.effector_position("l_hand") - hand) @ along
+
+
+def test_a_guided_stretch_straightens_the_arm_along_its_sleeves_axis(human):
+    plain, _, plain_hand, plain_wrist, plain_reach = _guided_stretch(human, None)
+    guided, poses, hand, wrist, reach = _guided_stretch(
+        human, ("l_hand",), guide_gain=1.0, guide_wrist=True
+    )
+    assert plain_hand > 0.03 and plain_wrist > 0.03, (plain_hand, plain_wrist)
+    assert "guide_off_axis_m" not in plain.record.details
+    # guided, the hand and wrist end near the axis, and the arm still reaches along it
+    assert hand < 0.01 and wrist < 0.01, (hand, wrist)
+    assert reach > 0.5 * plain_reach > 0.05, (reach, plain_reach)
+    record = guided.record.details["guide_off_axis_m"]["l_hand"]
+    assert record["last"] == pytest.approx(hand, abs=1e-3)
+    steps = np.abs(np.diff(np.array(poses), axis=0)).max(axis=0)
+    assert np.all(steps <= human.tree.max_velocity / 60 + 1e-9)  # speed limits
+    assert max(human.tree.penetration(q, human.collision_pairs) for q in poses) <= 1e-3
+
+
+def test_a_guide_is_for_the_person_only(human):
+    from planners.action import ActionFailed
+    from planners.guide import guide_for
+
+    helper = dataclasses.replace(_actor(human, human.standing()), name="assistant")
+    stretch = action_class("stretch")(_spec("stretch", effector="l_hand", guide=["l_hand"]))
+    with pytest.raises(ActionFailed, match="needs the person"):
+        guide_for(stretch, _ctx(helper), helper)
+    assert guide_for(action_class("stretch")(_spec("stretch")), _ctx(helper), helper) is None
