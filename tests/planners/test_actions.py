@@ -287,11 +287,24 @@ def test_a_grip_out_of_reach_fails_and_glues_nothing(human):
     assert near.update(ctx) and near.record.status == "done" and len(glued) == 1
 
 
+def _sleeve_ctx(actor, armhole: np.ndarray, cuff: np.ndarray) -> DressingContext:
+    """A context whose cloth is two fixed rings: the left armhole and the left cuff."""
+    from sim.garment import Feature
+
+    cloth = SimpleNamespace(positions=lambda: np.vstack([armhole, cuff]))
+    features = {
+        "left_armhole": Feature("left_armhole", "loop", np.arange(len(armhole))),
+        "left_cuff": Feature("left_cuff", "loop", len(armhole) + np.arange(len(cuff))),
+    }
+    garment = SimpleNamespace(feature=features.__getitem__)
+    return DressingContext(
+        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
+    )
+
+
 def _guided_track(human, guide, **params):
     """A 1 s Track of the left elbow beside a vertical sleeve 6 cm off the hand: the Track,
     its poses, and how far the hand and the wrist end from the sleeve's axis."""
-    from sim.garment import Feature
-
     q0 = human.standing()
     motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, {"l_elbow": 0.6})])
     actor = _actor(human, q0, motion)
@@ -299,15 +312,7 @@ def _guided_track(human, guide, **params):
     # a vertical sleeve 6 cm beside the hand: a ring above it, a cuff below
     ring = np.array([[0.03, 0, 0], [-0.03, 0, 0], [0, 0.03, 0], [0, -0.03, 0]])
     top, bottom = hand + [0.0, 0.06, 0.25], hand + [0.0, 0.06, -0.35]
-    cloth = SimpleNamespace(positions=lambda: np.vstack([top + ring, bottom + ring]))
-    features = {
-        "left_armhole": Feature("left_armhole", "loop", np.arange(4)),
-        "left_cuff": Feature("left_cuff", "loop", np.arange(4, 8)),
-    }
-    garment = SimpleNamespace(feature=features.__getitem__)
-    ctx = DressingContext(
-        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
-    )
+    ctx = _sleeve_ctx(actor, top + ring, bottom + ring)
     track = Track(_spec("track", duration_s=1.0, actors=None, guide=guide, **params))
     track.start(ctx)
     poses = _play(track, ctx, actor)
@@ -813,7 +818,6 @@ def _guided_stretch(human, guide, **params):
     how far the hand went along it."""
     from planners.guide import radial_of
     from planners.stretch import Stretch
-    from sim.garment import Feature
 
     reach_back = {"l_shoulder_flexion": -1.0, "l_shoulder_rotation": 1.2, "l_elbow": 1.6}
     q = human.pose(reach_back, human.standing())
@@ -826,15 +830,7 @@ def _guided_stretch(human, guide, **params):
     a, b = hand - 0.1 * along + 0.06 * side, hand + 0.4 * along + 0.06 * side
     u = np.cross(along, side)
     ring = 0.05 * np.array([side, -side, u, -u])
-    cloth = SimpleNamespace(positions=lambda: np.vstack([a + ring, b + ring]))
-    features = {
-        "left_armhole": Feature("left_armhole", "loop", np.arange(4)),
-        "left_cuff": Feature("left_cuff", "loop", np.arange(4, 8)),
-    }
-    garment = SimpleNamespace(feature=features.__getitem__)
-    ctx = DressingContext(
-        SimpleNamespace(cloth=cloth), garment, {"human": actor}, 1 / 60, np.random.default_rng(0)
-    )
+    ctx = _sleeve_ctx(actor, a + ring, b + ring)
     stretch = Stretch(
         _spec("stretch", actor="human", effector="l_hand", anchor="r_clavicle", reach_m=0.25, duration_s=1.0, guide=guide, **params)
     )  # fmt: skip
