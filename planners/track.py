@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from planners.action import Action, ActionFailed, param_names
+from planners.guide import guide_for
 
 
 def smoothstep(s: float) -> float:
@@ -86,8 +87,6 @@ class Track(Action):
         return path
 
     def _start_guides(self, ctx) -> None:
-        from planners.guide import guide_for
-
         self.guide = None
         if not param_names(self.param("guide")):
             return

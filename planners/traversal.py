@@ -5,8 +5,7 @@ an important role during traversal. We therefore use a feed-forward controller t
 the joint trajectory for the entire action at the beginning of the traversal." A
 traversal with ``guide`` (Stretch) adds one piece of feedback to it: each control step the
 planned pose is corrected so that the guided hands (feet) stay near their tubes' axes
-(:class:`planners.guide.AxisGuide`), which on a fine cloth keeps a straightening arm from
-leaving its sleeve.
+(:class:`planners.guide.AxisGuide`).
 """
 
 from __future__ import annotations
@@ -14,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from planners.action import Action
+from planners.guide import guide_for
 from planners.limbs import JointPath, smooth_rest_to_rest
 
 # A robot's tool near a person moves at most this fast in planned motion (m/s): under the
@@ -43,8 +43,6 @@ class FollowPath(Action):
             self.record.details["planned_peaks"] = {k: round(v, 3) for k, v in peaks.items()}
         self.t0 = ctx.time
         self.record.details.setdefault("planned_duration_s", round(self.path.duration, 3))
-        from planners.guide import guide_for
-
         self.guide = guide_for(self, ctx, self.actor)  # ``guide``: effectors kept on axis
 
     def update(self, ctx) -> bool:
