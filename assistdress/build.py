@@ -651,7 +651,10 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         world.add_box("stool", (0.16, 0.16, top / 2), (cx, cy, top / 2))
     world.add_floor()
     cloth = world.add_cloth(
-        models.garment, models.material, GripYield(force_factor=sc.sim.grip_slip_weights)
+        models.garment,
+        models.material,
+        GripYield(force_factor=sc.sim.grip_slip_weights),
+        grip_contact=sc.sim.grip_contact,
     )
     for name in sc.garment.pinned:
         cloth.grip(models.garment.feature(name).vertices, None)

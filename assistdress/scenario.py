@@ -264,6 +264,7 @@ class SimSpec:
     camera_distance_m: float = 2.8
     camera_target: tuple[float, float, float] = (0.0, 0.0, 1.05)
     grip_slip_weights: float = 0.0  # a grip slips past this pull (garment weights); 0: never
+    grip_contact: bool = True  # a link that grips the cloth still touches the rest of it
     # Bending springs scaled by triangles / this (None: as the material gives them).
     bending_reference_triangles: int | None = None
 
@@ -531,6 +532,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         camera_distance_m=s.number("camera_distance_m", 2.8, 0.3, 20),
         camera_target=s.vector("camera_target", 3, [0.0, 0.0, 1.05]),
         grip_slip_weights=s.number("grip_slip_weights", 0.0, 0, 1000),
+        grip_contact=s.get("grip_contact", bool, True),
         bending_reference_triangles=bend_ref,
     )
     s.done()

@@ -89,6 +89,10 @@ class KinematicBody:
             pb.resetJointState(self.uid, int(pj), q[j], qdot[j], physicsClientId=c)
         self.q = q.copy()
 
+    def pb_link(self, link: int) -> int:
+        """PyBullet's index of ``link`` (ours, in ``joint_order``; -1: the base)."""
+        return int(self._pb[link]) if link >= 0 else -1
+
     def link_state(self, link: int):
         """Position, quaternion, linear and angular velocity of ``link`` (-1: the base)."""
         c = self._world.client
@@ -98,7 +102,7 @@ class KinematicBody:
             return pos, orn, lin, ang
         s = pb.getLinkState(
             self.uid,
-            int(self._pb[link]),
+            self.pb_link(link),
             computeLinkVelocity=1,
             computeForwardKinematics=1,
             physicsClientId=c,
@@ -153,6 +157,7 @@ class Grip:
         springs: np.ndarray,
         rest: np.ndarray,
         max_force: float,
+        untouched: bool = False,
     ):
         self.vertices = vertices
         self.body = body
@@ -164,6 +169,7 @@ class Grip:
         self.max_force = max_force
         self.slip = np.zeros(3)
         self.max_pull = 0.0
+        self.untouched = untouched  # the cloth's contact with the gripping link is off
 
     @property
     def yields(self) -> bool:
@@ -188,9 +194,11 @@ class Cloth:
         material: Material,
         mass: float,
         grip_yield: GripYield | None = None,
+        grip_contact: bool = True,
     ):
         self._world = world
         self.grip_yield = grip_yield or GripYield()
+        self.grip_contact = grip_contact
         self._edges = garment.edges()
         self._rest = np.linalg.norm(
             garment.vertices[self._edges[:, 1]] - garment.vertices[self._edges[:, 0]], axis=1
@@ -213,7 +221,9 @@ class Cloth:
         """Glue ``vertices`` to ``body``'s ``link`` (None: to the world); offsets frozen now.
 
         Implements the paper's grip p_w = R p + t: each vertex keeps its offset in the
-        link frame from this moment on.
+        link frame from this moment on. Without ``grip_contact`` the cloth stops touching
+        the gripping link until :meth:`release`: a hand holding cloth between its fingers
+        does not also push the rest of the garment ahead of it.
         """
         c = self._world.client
         proxy = None
@@ -229,6 +239,8 @@ class Cloth:
                 physicsClientId=c,
             )
             target = proxy
+            if not self.grip_contact:
+                self._touch(body, link, False)
         uids = [
             pb.createSoftBodyAnchor(self.uid, int(v), target, -1, physicsClientId=c)
             for v in np.asarray(vertices, dtype=int)
@@ -249,9 +261,21 @@ class Cloth:
             springs=springs,
             rest=self._rest[cross],
             max_force=max_force,
+            untouched=body is not None and not self.grip_contact,
         )
         self.grips.append(g)
         return g
+
+    def _touch(self, body: KinematicBody, link: int, enable: bool) -> None:
+        """Turn the cloth's contact with one link of ``body`` on or off."""
+        pb.setCollisionFilterPair(
+            self.uid,
+            body.uid,
+            -1,
+            body.pb_link(link),
+            int(enable),
+            physicsClientId=self._world.client,
+        )
 
     def release(self, grip: Grip) -> None:
         """Remove a grip's anchors; the cloth falls free."""
@@ -261,6 +285,10 @@ class Cloth:
         if grip.proxy is not None:
             pb.removeBody(grip.proxy, physicsClientId=c)
         self.grips.remove(grip)
+        if grip.untouched and not any(
+            g.untouched and g.body is grip.body and g.link == grip.link for g in self.grips
+        ):
+            self._touch(grip.body, grip.link, True)
 
     def move_grips(self) -> None:
         """Put every grip proxy on its link's current pose and velocity (plus its slip)."""
@@ -405,11 +433,16 @@ class World:
         return self.add_box("floor", (3.0, 3.0, 0.01), (0.0, 0.0, -0.01), (0.85, 0.85, 0.85, 1.0))
 
     def add_cloth(
-        self, garment: Garment, material: Material, grip_yield: GripYield | None = None
+        self,
+        garment: Garment,
+        material: Material,
+        grip_yield: GripYield | None = None,
+        grip_contact: bool = True,
     ) -> Cloth:
         """Load ``garment`` (already placed in the world) as a mass-spring soft body.
 
-        ``grip_yield``: how its grips let cloth slip (default :class:`GripYield`).
+        ``grip_yield``: how its grips let cloth slip (default :class:`GripYield`);
+        ``grip_contact``: whether a link that grips the cloth still touches it.
         """
         if self.cloth is not None:
             raise ValueError("this world already holds a garment")
@@ -450,7 +483,7 @@ class World:
             activationState=pb.ACTIVATION_STATE_DISABLE_SLEEPING,
             physicsClientId=self.client,
         )
-        self.cloth = Cloth(self, uid, garment, material, mass, grip_yield)
+        self.cloth = Cloth(self, uid, garment, material, mass, grip_yield, grip_contact)
         got = self.cloth.positions()
         if got.shape != garment.vertices.shape or np.abs(got - garment.vertices).max() > 1e-4:
             raise RuntimeError("PyBullet reordered the garment's vertices; features would be wrong")

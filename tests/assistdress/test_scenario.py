@@ -416,6 +416,14 @@ def test_bending_follows_the_resolution_when_asked():
     assert_names(msg, "[simulation].bending_reference_triangles", "an integer")
 
 
+def test_grip_contact_is_a_switch():
+    assert parse(MINIMAL).sim.grip_contact is True  # a gripping hand touches the cloth
+    off = parse(replace("[motion]", "[simulation]\ngrip_contact = false\n[motion]"))
+    assert off.sim.grip_contact is False
+    msg = error_of(replace("[motion]", "[simulation]\ngrip_contact = 0\n[motion]"))
+    assert_names(msg, "[simulation].grip_contact")
+
+
 def test_robot_tools():
     robot = "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nposition = [-0.8, 0, 0.8]\n"
     text = replace("[motion]", robot + "tool = 'mop'\n[motion]")

@@ -397,3 +397,45 @@ def test_a_yielding_grip_lets_a_bar_stop_the_held_cloth(force_factor):
     else:
         assert lowest > bar_bottom  # stopped on the bar
         assert grip.max_pull > grip.max_force > 0.0
+
+
+PALM_URDF = HAND_URDF.replace(
+    "</inertial></link>",
+    '</inertial><collision><origin xyz="0.16 0 -0.03"/><geometry><box size="0.24 0.24 0.01"/>'
+    "</geometry></collision></link>",
+)
+
+
+@pytest.mark.parametrize("grip_contact", [True, False])
+def test_a_gripping_hand_touches_the_cloth_only_with_grip_contact(grip_contact):
+    # A hand holds a sheet by the middle of one edge, its palm (a flat box) 3 cm under the
+    # rest of the sheet. With grip contact the cloth lies on the palm; without, the sheet
+    # swings down through the palm while held, and the palm catches it again once the
+    # grip has been released.
+    from sim.world import World
+
+    sheet, _ = held_sheet()
+    n = 13
+    edge = np.array([j * n + i for j in range(n // 2 - 1, n // 2 + 2) for i in (0, 1)])
+    dt = 1 / 600
+    palm_bottom = 1.0 - 0.035
+    over = (np.abs(sheet.vertices[:, 0]) < 0.1) & (np.abs(sheet.vertices[:, 1]) < 0.1)
+
+    def lowest_over_palm(release_first: bool) -> float:
+        with World(time_step=dt) as w:
+            hand = w.add_kinematic("hand", PALM_URDF, [], base_position=(-0.15, 0, 1.0))
+            hand.set_state(np.zeros(1))
+            cloth = w.add_cloth(sheet, get_material("denim"), grip_contact=grip_contact)
+            grip = cloth.grip(edge, hand, 0)
+            if release_first:
+                cloth.release(grip)
+            for _ in range(int(round(0.5 / dt))):
+                w.step()
+            return float(cloth.positions()[over, 2].min())
+
+    held_low = lowest_over_palm(release_first=False)
+    if grip_contact:
+        assert held_low > palm_bottom  # on the palm
+    else:
+        assert held_low < palm_bottom - 0.02  # swinging down through it
+    assert lowest_over_palm(release_first=True) > palm_bottom  # contact is back
