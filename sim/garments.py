@@ -138,12 +138,6 @@ def _grid_index(n_theta: int):
 # robe's grid happens to put them (top 1.385 m, front edge at 78 deg for a 1.75 m person),
 # the resolution the UR5e valet was tuned at.
 FIXED_ARMHOLE_DROP_M = 0.06
-# How deep a hand holding a sleeve open at its armhole grips it (m): the armhole seam and
-# the sleeve's rings nearest this far down it (at least one). The first ring alone is
-# 6.2 cm down the 2124-triangle robe's sleeve but 3.0 cm down the 8572-triangle one's, so
-# a grip of one ring held half as much cloth on the finer robe; up to about 4500
-# triangles this still picks the first ring alone.
-ARMHOLE_GRIP_DEPTH_M = 0.062
 FIXED_ARMHOLE_FRONT_RAD = 0.32
 
 
@@ -505,13 +499,10 @@ def _torso_garment(
             # sleeve's opening).
             z = verts[loop, 2]
             top = z >= z.max() - 0.25 * (z.max() - z.min())
-            m = len(loop)
-            ring1 = sleeve_ids[:m]
-            spacing = float(np.linalg.norm(verts[ring1[top]] - verts[loop[top]], axis=1).mean())
-            rings = min(max(1, round(ARMHOLE_GRIP_DEPTH_M / spacing)), len(sleeve_ids) // m - 1)
-            held = [loop[top]] + [sleeve_ids[k * m : (k + 1) * m][top] for k in range(rings)]
             features[f"{label}_armhole_top"] = Feature(
-                f"{label}_armhole_top", "patch", np.concatenate(held)
+                f"{label}_armhole_top",
+                "patch",
+                np.concatenate([loop[top], sleeve_ids[: len(loop)][top]]),
             )
     faces = orient_faces(np.concatenate(all_faces))
     faces = _outward(verts, faces, 0, verts[faces[0]].mean(axis=0) * np.array([1, 1, 0]))

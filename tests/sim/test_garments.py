@@ -391,29 +391,3 @@ def test_fixed_armholes_cut_every_torso_garment_and_no_other(sizing):
         assert len(g.features["left_armhole"].vertices) >= 6
     with pytest.raises(ValueError, match="fixed_armholes is for robe, jacket and vest"):
         make_garment("shorts", sizing, 500, fixed_armholes=True)
-
-
-def test_a_helper_holds_as_deep_a_strip_of_sleeve_at_every_resolution(sizing):
-    # The armhole's top and the sleeve's rings nearest ARMHOLE_GRIP_DEPTH_M down it: one
-    # ring of the 2124-triangle robe (6.2 cm), two of the 8572-triangle one (3.0 cm each),
-    # where one ring alone held half as much cloth.
-    from sim.garments import ARMHOLE_GRIP_DEPTH_M
-
-    depth = {}
-    for target in (2000, 8000):
-        g = make_garment("robe", sizing, target)
-        loop = g.features["left_armhole"].vertices
-        held = g.features["left_armhole_top"].vertices
-        on_loop = np.isin(held, loop)
-        assert 0 < on_loop.sum() < len(held)
-        top = g.vertices[held[on_loop]]
-        below = g.vertices[held[~on_loop]]
-        # How far the held strip reaches down the sleeve: the farthest held vertex from
-        # the armhole's top edge.
-        gap = np.linalg.norm(below[:, None] - top[None], axis=2).min(axis=1)
-        depth[g.n_triangles] = gap.max()
-        rings = (~on_loop).sum() // on_loop.sum()
-        assert rings == {2124: 1, 8572: 2}[g.n_triangles]
-    assert set(depth) == {2124, 8572}
-    for d in depth.values():
-        assert d == pytest.approx(ARMHOLE_GRIP_DEPTH_M, rel=0.1)
