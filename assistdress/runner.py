@@ -5,18 +5,22 @@ value after defaults), ``metrics.json``, ``actions.json``, ``trajectories/<actor
 ``cloth.npz`` (vertex positions at the frame rate), ``video.mp4``, ``progress.png`` where
 dressing metrics exist, and ``run.log``. Files are written atomically; a run that blows
 up or is interrupted still writes everything it recorded, with the reason in
-``metrics.json``.
+``metrics.json``; one that blows up also writes ``blowup.npz``: the cloth at every control
+step of its last :data:`BLOWUP_KEEP_S` seconds, the failing step's included (the frames
+of ``cloth.npz`` are too sparse to show where a blow-up starts).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import json
 import logging
 import os
 import sys
 import tempfile
 import time
+from collections import deque
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +31,8 @@ from assistdress.scenario import Scenario
 from planners.action import action_class
 
 log = logging.getLogger("assistdress")
+
+BLOWUP_KEEP_S = 0.25  # simulated seconds of cloth kept, every control step, for blowup.npz
 
 
 def atomic_write(path: Path, data: str | bytes) -> None:
@@ -178,6 +184,7 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
 
     timing = {"cloth_sim_s": 0.0, "control_s": 0.0, "render_s": 0.0, "setup_s": 0.0}
     records, traj, cloth_frames, frame_times, health_log = [], {}, [], [], []
+    recent = deque(maxlen=max(2, int(np.ceil(BLOWUP_KEEP_S / control_dt)) + 1))
     status, reason = "ok", ""
     t_setup = time.perf_counter()
     world = World(gui=gui, time_step=dt)
@@ -243,7 +250,9 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
                 _advance(ctx, world, substeps, timing)
                 step_i += 1
                 record()
-                h = world.check_health(ctx.cloth.positions(), control_dt)
+                pos = ctx.cloth.positions()
+                recent.append((ctx.time, pos.astype(np.float32)))
+                h = world.check_health(pos, control_dt)
                 if step_i % 30 == 0:
                     health_log.append(
                         {"t": round(ctx.time, 3), **{k: round(v, 5) for k, v in h.items()}}
@@ -273,6 +282,13 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
     except SimulationBlowUp as exc:
         status, reason = "blown_up", str(exc)
         log.error("simulation blew up: %s", exc)
+        if recent:
+            _write_npz(
+                folder / "blowup.npz",
+                times=np.array([t for t, _ in recent]),
+                positions=np.stack([p for _, p in recent]),
+                faces=g.faces.astype(np.int32),
+            )
         if records and records[-1].status == "running":
             records[-1].end_time = ctx.time if ctx else 0.0
             records[-1].status, records[-1].reason = "failed", "simulation blew up"
@@ -305,6 +321,13 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
         )
         world.close()
     return result
+
+
+def _write_npz(path: Path, **arrays) -> None:
+    """A compressed ``.npz``, written atomically."""
+    buf = io.BytesIO()
+    np.savez_compressed(buf, **arrays)
+    atomic_write(path, buf.getvalue())
 
 
 def _advance(ctx, world, substeps: int, timing: dict) -> None:
@@ -354,16 +377,12 @@ def _write_outputs(
     ):
         _write_robot_trajectory(folder, ctx.actors["assistant"].model, traj["assistant"])
     if cloth_frames:
-        import io
-
-        buf = io.BytesIO()
-        np.savez_compressed(
-            buf,
+        _write_npz(
+            folder / "cloth.npz",
             times=np.array(frame_times),
             positions=np.stack(cloth_frames),
             faces=g.faces.astype(np.int32),
         )
-        atomic_write(folder / "cloth.npz", buf.getvalue())
     atomic_write(folder / "actions.json", json.dumps([r.as_dict() for r in records], indent=1))
     wall = time.perf_counter() - wall0
     final = cloth_frames[-1] if cloth_frames else g.vertices

@@ -156,6 +156,36 @@ def test_same_seed_same_run(runs):
 
 
 # -- the command line ---------------------------------------------------------------------
+def test_a_blown_up_run_keeps_the_cloth_of_its_last_control_steps(tmp_path, monkeypatch, runs):
+    from assistdress.runner import BLOWUP_KEEP_S
+    from sim.world import SimulationBlowUp, World
+
+    real = World.check_health
+    calls = []
+
+    def blows_up_at_the_40th_check(self, positions, elapsed):
+        calls.append(positions.copy())
+        if len(calls) == 40:
+            raise SimulationBlowUp(f"t={self.time:.3f}s: a cloth vertex moved at 99.0 m/s")
+        return real(self, positions, elapsed)
+
+    monkeypatch.setattr(World, "check_health", blows_up_at_the_40th_check)
+    folder = tmp_path / "blown"
+    run_scenario(coarse_scenario(), tmp_path, video=False, quiet=True, folder=folder)
+    m = json.loads((folder / "metrics.json").read_text())
+    assert m["status"] == "blown_up" and "99.0 m/s" in m["reason"]
+    z = np.load(folder / "blowup.npz")
+    control_dt = 1.0 / 60.0
+    n = int(np.ceil(BLOWUP_KEEP_S / control_dt)) + 1
+    assert z["times"].shape == (n,) and z["positions"].shape[0] == n
+    np.testing.assert_allclose(np.diff(z["times"]), control_dt, rtol=1e-6)
+    assert z["times"][-1] == pytest.approx(m["simulated_s"], abs=1e-3)
+    # Every control step's cloth, the failing one last.
+    np.testing.assert_allclose(z["positions"], np.stack(calls[-n:]), atol=1e-6)
+    assert z["faces"].shape[1] == 3
+    assert not any((r.folder / "blowup.npz").exists() for r in runs)  # only on a blow-up
+
+
 def test_cli_list(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
