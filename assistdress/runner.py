@@ -187,7 +187,7 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
     recent = deque(maxlen=max(2, int(np.ceil(BLOWUP_KEEP_S / control_dt)) + 1))
     status, reason = "ok", ""
     t_setup = time.perf_counter()
-    world = World(gui=gui, time_step=dt)
+    world = World(gui=gui, time_step=dt, body_velocity=sc.sim.body_velocity)
     writer = None
     cam = Camera(
         sc.sim.camera_target,

@@ -265,6 +265,8 @@ class SimSpec:
     camera_target: tuple[float, float, float] = (0.0, 0.0, 1.05)
     grip_slip_weights: float = 0.0  # a grip slips past this pull (garment weights); 0: never
     grip_contact: bool = True  # a link that grips the cloth still touches the rest of it
+    # The cloth meets bodies moving at their joint velocities (friction carries it along).
+    body_velocity: bool = False
     # Bending springs scaled by triangles / this (None: as the material gives them).
     bending_reference_triangles: int | None = None
 
@@ -533,6 +535,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         camera_target=s.vector("camera_target", 3, [0.0, 0.0, 1.05]),
         grip_slip_weights=s.number("grip_slip_weights", 0.0, 0, 1000),
         grip_contact=s.get("grip_contact", bool, True),
+        body_velocity=s.get("body_velocity", bool, False),
         bending_reference_triangles=bend_ref,
     )
     s.done()

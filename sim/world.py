@@ -44,6 +44,11 @@ class BlowUpLimits:
     max_deep_fraction: float = 0.05  # of vertices deeper than ``deep_penetration``
 
 
+# Joint motor force (N or N m) that holds a kinematic body's joints at their commanded
+# velocities inside a step (``World.body_velocity``): far above what cloth pushes with.
+KINEMATIC_FORCE = 1e5
+
+
 class KinematicBody:
     """A multibody driven kinematically: joint positions *and* velocities every step.
 
@@ -83,10 +88,22 @@ class KinematicBody:
             raise ValueError(
                 f"{self.name}: expected {self.n_joints} joint positions, got {q.shape}"
             )
-        qdot = np.zeros_like(q) if qdot is None else qdot
+        qdot = np.zeros_like(q) if qdot is None else np.asarray(qdot, dtype=float)
         c = self._world.client
         for j, pj in enumerate(self._pb):
             pb.resetJointState(self.uid, int(pj), q[j], qdot[j], physicsClientId=c)
+        if self._world.body_velocity and self.n_joints:
+            # PyBullet drives every joint with a velocity motor toward 0 by default, which
+            # stops the links inside the step: the cloth then meets bodies that stand still.
+            # Hold each joint at its commanded velocity instead.
+            pb.setJointMotorControlArray(
+                self.uid,
+                self._pb.tolist(),
+                pb.VELOCITY_CONTROL,
+                targetVelocities=qdot.tolist(),
+                forces=[KINEMATIC_FORCE] * self.n_joints,
+                physicsClientId=c,
+            )
         self.q = q.copy()
 
     def pb_link(self, link: int) -> int:
@@ -340,6 +357,11 @@ class World:
         time_step: physics step (s); see :meth:`sim.materials.Material.stable_time_step`.
         gravity: gravity vector (m/s^2).
         blow_up: limits for :meth:`check_health`.
+        body_velocity: the cloth meets each kinematic body moving at the joint velocities
+            it was given (friction carries cloth along a moving limb, and contact sees the
+            limb coming). Off, PyBullet's default joint motors stop every body inside the
+            step: contact only pushes cloth out of where a body has moved to, and friction
+            holds cloth still in the world, whatever the body does.
 
     Example:
         >>> with World() as w:
@@ -354,7 +376,9 @@ class World:
         time_step: float = 1.0 / 480.0,
         gravity=(0.0, 0.0, -9.81),
         blow_up: BlowUpLimits | None = None,
+        body_velocity: bool = False,
     ) -> None:
+        self.body_velocity = body_velocity
         self.client = pb.connect(pb.GUI if gui else pb.DIRECT)
         if self.client < 0:
             raise RuntimeError("could not start a PyBullet client")

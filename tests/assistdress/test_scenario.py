@@ -416,6 +416,14 @@ def test_bending_follows_the_resolution_when_asked():
     assert_names(msg, "[simulation].bending_reference_triangles", "an integer")
 
 
+def test_body_velocity_is_a_switch():
+    assert parse(MINIMAL).sim.body_velocity is False  # bodies stop inside each step
+    on = parse(replace("[motion]", "[simulation]\nbody_velocity = true\n[motion]"))
+    assert on.sim.body_velocity is True
+    msg = error_of(replace("[motion]", "[simulation]\nbody_velocity = 1\n[motion]"))
+    assert_names(msg, "[simulation].body_velocity")
+
+
 def test_grip_contact_is_a_switch():
     assert parse(MINIMAL).sim.grip_contact is True  # a gripping hand touches the cloth
     off = parse(replace("[motion]", "[simulation]\ngrip_contact = false\n[motion]"))

@@ -439,3 +439,41 @@ def test_a_gripping_hand_touches_the_cloth_only_with_grip_contact(grip_contact):
     else:
         assert held_low < palm_bottom - 0.02  # swinging down through it
     assert lowest_over_palm(release_first=True) > palm_bottom  # contact is back
+
+
+PLATE_URDF = """<robot name="plate"><link name="base"/><link name="plate">
+<inertial><mass value="0.1"/><inertia ixx="1e-4" iyy="1e-4" izz="1e-4" ixy="0" ixz="0" iyz="0"/>
+</inertial><collision><geometry><box size="1.0 1.0 0.02"/></geometry></collision></link>
+<joint name="y" type="prismatic"><parent link="base"/><child link="plate"/>
+<axis xyz="0 1 0"/><limit lower="-2" upper="2" effort="1" velocity="10"/></joint></robot>"""
+
+
+@pytest.mark.parametrize(
+    ("body_velocity", "friction", "carried"),
+    [(True, 1.0, True), (True, 0.0, False), (False, 1.0, False)],
+)
+def test_a_moving_body_carries_the_cloth_on_it_by_friction(body_velocity, friction, carried):
+    # A sheet lies on a level plate that then slides sideways at 0.2 m/s for 0.5 s. With
+    # body velocity and friction the sheet goes with the plate; without friction the plate
+    # slides out under it. Without body velocity PyBullet's default joint motors stop the
+    # plate inside every step, and the sheet stays where it is at any friction.
+    from sim.world import World
+
+    sheet, _ = held_sheet()
+    material = dataclasses.replace(get_material("terry"), friction=friction)
+    dt, speed, steps = 1 / 600, 0.2, 300
+    with World(time_step=dt, body_velocity=body_velocity) as w:
+        plate = w.add_kinematic("plate", PLATE_URDF, [], base_position=(0, 0, 0.98))
+        plate.set_state(np.zeros(1))
+        cloth = w.add_cloth(sheet, material)
+        start = cloth.positions().mean(axis=0)
+        for k in range(1, steps + 1):
+            plate.set_state(np.array([speed * k * dt]), np.array([speed]))
+            w.step()
+        moved = cloth.positions().mean(axis=0) - start
+    plate_moved = speed * steps * dt
+    if carried:
+        assert moved[1] > 0.8 * plate_moved
+    else:
+        assert abs(moved[1]) < 0.1 * plate_moved
+    assert abs(moved[2]) < 0.01  # on the plate throughout
