@@ -7,7 +7,7 @@ key.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -201,6 +201,8 @@ def build_models(sc: Scenario) -> Models:
         material = get_material(sc.garment.material or garment.material)
     except KeyError as exc:
         raise _err(sc, "[garment].material", exc.args[0]) from None
+    if sc.garment.friction is not None:
+        material = replace(material, friction=sc.garment.friction)
     if sc.sim.bending_reference_triangles:
         material = material.bending_for(garment.n_triangles, sc.sim.bending_reference_triangles)
     robot_holds = a.kind == "robot" and (

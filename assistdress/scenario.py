@@ -189,6 +189,7 @@ class GarmentSpec:
     file: Path | None = None
     triangles: int = 2000
     material: str | None = None
+    friction: float | None = None  # cloth-body friction in place of the material's
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     yaw_deg: float = 0.0
     pitch_deg: float = 0.0
@@ -465,6 +466,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         file=(path.parent / gfile).resolve() if gfile else None,
         triangles=tri,
         material=g.get("material", str, None),
+        friction=g.number("friction", None, 0.0, 2.0),
         offset=g.vector("offset", 3, [0.0, 0.0, 0.0]),
         yaw_deg=g.number("yaw_deg", 0.0, -360, 360),
         pitch_deg=g.number("pitch_deg", 0.0, -90, 90),

@@ -921,3 +921,14 @@ def test_robot_keyframe_points_can_follow_a_joint_of_the_person():
         '{ time_s = 2.0, points_from = "neck_flexion" },\n  { time_s = 3.0, points_m',
     )
     assert_names(error_of(alone), "keyframes[1].points_from", "points_m beside it")
+
+
+def test_garment_friction_overrides_the_materials():
+    plain = build(MINIMAL)
+    slick = build(replace("[garment]", "[garment]\nfriction = 0.05"))
+    assert plain.material.friction > 0.05
+    assert slick.material.friction == 0.05
+    assert slick.material.name == plain.material.name
+    assert slick.material.stretch_stiffness == plain.material.stretch_stiffness
+    msg = error_of(replace("[garment]", "[garment]\nfriction = -1"))
+    assert_names(msg, "[garment].friction", "0..2")
