@@ -62,6 +62,15 @@ def _parser() -> argparse.ArgumentParser:
     ren.add_argument("--out", default=None, help="PNG path (default RUN_FOLDER/sheet.png)")
     ren.set_defaults(func=cmd_render)
 
+    show = sub.add_parser(
+        "show", help="a finished run's summary, per-limb timeline and actions, as text"
+    )
+    show.add_argument("folder", help="a run folder (holds metrics.json)")
+    show.add_argument(
+        "--every", type=float, default=1.0, help="timeline rows every this many simulated s"
+    )
+    show.set_defaults(func=cmd_show)
+
     ls = sub.add_parser("list", help="shipped scenarios and garment kinds")
     ls.set_defaults(func=cmd_list)
 
@@ -146,6 +155,35 @@ def cmd_render(args) -> int:
     out = Path(args.out) if args.out else Path(args.folder) / "sheet.png"
     render_run(Path(args.folder), args.times, [(y, args.pitch) for y in args.yaw], out, (400, 300))
     print(out)
+    return 0
+
+
+def cmd_show(args) -> int:
+    from assistdress.report import summary_table, timeline
+
+    folder = Path(args.folder)
+    path = folder / "metrics.json"
+    if not path.is_file():
+        print(
+            f"assistdress: error: {path}: no such file (expected a run folder written by "
+            "`assistdress run`)",
+            file=sys.stderr,
+        )
+        return 2
+    if args.every <= 0:
+        print(
+            f"assistdress: error: --every: expected a number > 0, got {args.every}", file=sys.stderr
+        )
+        return 2
+    try:
+        m = json.loads(path.read_text())
+        apath = folder / "actions.json"
+        actions = json.loads(apath.read_text()) if apath.is_file() else []
+    except json.JSONDecodeError as exc:
+        print(f"assistdress: error: {folder}: unreadable JSON: {exc}", file=sys.stderr)
+        return 2
+    print(summary_table(m))
+    print(timeline(m, actions, args.every))
     return 0
 
 

@@ -92,3 +92,55 @@ def _head_clearance(gap: float | None) -> str:
     if gap < 0:
         return f"OVERLAP: the assistant {100 * -gap:.1f} cm inside the head or neck"
     return f"{100 * gap:.1f} cm between the assistant and the head or neck"
+
+
+def timeline(m: dict, actions: list[dict], every_s: float = 1.0) -> str:
+    """What happened when, from a run's ``metrics.json`` and ``actions.json``: each limb's
+    dressed fraction, whether its hand (foot) is inside the tube, how far along the tube
+    it is and how far off its axis, every ``every_s`` seconds; then the actions in order.
+    """
+    if every_s <= 0:
+        raise ValueError(f"every_s must be > 0, got {every_s}")
+    h = m.get("history", {})
+    times = h.get("times", [])
+    limbs = list(m.get("limbs", {}))
+    cols = ("", "_effector_inside", "_effector_along", "_effector_off_axis_m")
+    lines = []
+    if times and limbs:
+        heads = []
+        for limb in limbs:
+            end = "hand" if "arm" in limb else "foot"
+            heads.append(
+                f"{limb[:14]:<14} " + " ".join(f"{n:>6}" for n in ("in%", end, "along", "off_cm"))
+            )
+        lines.append("   time_s " + " | ".join(heads))
+        nxt = times[0]
+        for i, t in enumerate(times):
+            if t + 1e-9 < nxt and i != len(times) - 1:
+                continue
+            nxt = t + every_s
+            cells = []
+            for limb in limbs:
+                vals = [_cell(h.get(limb + key), i, key) for key in cols]
+                cells.append(f"{'':<14} " + " ".join(f"{v:>6}" for v in vals))
+            lines.append(f"  {t:7.2f} " + " | ".join(cells))
+    for a in actions:
+        why = f": {a['reason']}" if a.get("reason") else ""
+        lines.append(
+            f"  {a['index']:3d} {a['start_time_s']:7.2f}-{a['end_time_s']:7.2f} s  "
+            f"{a['status']:<8} {a['description']}{why}"
+        )
+    return "\n".join(lines)
+
+
+def _cell(series, i: int, key: str) -> str:
+    if series is None or i >= len(series) or series[i] is None:
+        return "-"
+    v = series[i]
+    if key == "":
+        return f"{100 * v:.0f}"
+    if key == "_effector_inside":
+        return "in" if v else "out"
+    if key == "_effector_off_axis_m":
+        return f"{100 * v:.1f}"
+    return f"{v:.2f}"

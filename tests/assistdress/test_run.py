@@ -186,6 +186,19 @@ def test_a_blown_up_run_keeps_the_cloth_of_its_last_control_steps(tmp_path, monk
     assert not any((r.folder / "blowup.npz").exists() for r in runs)  # only on a blow-up
 
 
+def test_cli_show_reads_a_finished_run_folder(runs, capsys, tmp_path):
+    folder = runs[0].folder
+    assert main(["show", str(folder), "--every", "0.5"]) == 0
+    out = capsys.readouterr().out
+    assert runs[0].metrics["scenario"] in out and "left_arm" in out
+    actions = json.loads((Path(folder) / "actions.json").read_text())
+    for a in actions:
+        assert a["description"] in out
+    assert main(["show", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert str(tmp_path / "metrics.json") in err and "assistdress run" in err
+
+
 def test_cli_list(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
