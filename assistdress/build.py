@@ -547,6 +547,19 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                     f"{where}.along",
                     f"unknown body segment {body!r}; expected one of: {', '.join(sorted(set(m.human.tree.bodies)))}",
                 )
+        if act.type == "align" and act.get("through", "auto") != "auto":
+            if act.get("through") not in ("in", "out"):
+                raise _err(
+                    sc,
+                    f"{where}.through",
+                    f"expected 'in', 'out' or 'auto', got {act.get('through')!r}",
+                )
+            if act.get("inside") is None:
+                raise _err(
+                    sc,
+                    f"{where}.through",
+                    "needs 'inside': the tube the effector goes into or out of",
+                )
         if act.get("outward") and act.get("side") is None:
             raise _err(
                 sc,

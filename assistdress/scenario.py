@@ -48,6 +48,9 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "feature": ((str, list), True, None),
         "side": (str, False, None),
         "inside": ((str, list), False, None),
+        # with 'inside': which way through counts ("in": the effector's centre must be in
+        # the tube; "out": its parent joint; "auto": from its path, as the tube lies)
+        "through": (str, False, "auto"),
         "outward": (bool, False, False),
         "time_limit_s": ((int, float), False, 6.0),
         "step_size_m": ((int, float), False, 0.01),

@@ -184,15 +184,25 @@ class Align(Action):
         centre inside, not just its wrist (the seam strip around an armhole surrounds a
         wrist whose hand has gone out beside the sleeve: measured, docs/resolution.md); an
         effector coming *out* of the tube's far end (a foot through a leg opening) has
-        left it, so its parent joint must be inside.
+        left it, so its parent joint must be inside. Which way it goes is read from where
+        the tube lies from the opening, unless ``through`` says ("in" or "out"): a sleeve
+        hanging below its armhole, with the hand rising through the armhole from beside
+        it, reads as a way out, and the seam strip surrounds the wrist (measured, the 2k
+        robe with ``body_velocity``: docs/resolution.md).
         """
         if hand.inside_faces is None:
             return True
         axis = p - parent
-        way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else axis
-        tube = cloth[np.unique(hand.inside_faces)].mean(axis=0)
-        opening = cloth[hand.feature.vertices].mean(axis=0)
-        point = p if (tube - opening) @ way > 0 else parent
+        through = self.param("through", "auto")
+        if through == "in":
+            point = p
+        elif through == "out":
+            point = parent
+        else:
+            way = p - prev if prev is not None and np.linalg.norm(p - prev) > 1e-6 else axis
+            tube = cloth[np.unique(hand.inside_faces)].mean(axis=0)
+            opening = cloth[hand.feature.vertices].mean(axis=0)
+            point = p if (tube - opening) @ way > 0 else parent
         return bool(surrounded(point[None], axis[None], cloth, hand.inside_faces)[0])
 
     def _going_out(

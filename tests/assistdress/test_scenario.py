@@ -932,3 +932,12 @@ def test_garment_friction_overrides_the_materials():
     assert slick.material.stretch_stiffness == plain.material.stretch_stiffness
     msg = error_of(replace("[garment]", "[garment]\nfriction = -1"))
     assert_names(msg, "[garment].friction", "0..2")
+
+
+def test_an_align_told_its_way_through_needs_the_tube_and_a_known_way():
+    align = '[[actions]]\ntype = "align"\neffector = "l_hand"\nfeature = "left_armhole"\n'
+    text = MINIMAL + "\n" + align + 'through = "in"\n'
+    assert_names(error_of(text, build), "actions[1] (align).through", "needs 'inside'")
+    build(text.replace('through = "in"', 'through = "in"\ninside = "left_sleeve"'))
+    sideways = MINIMAL + "\n" + align + 'through = "sideways"\ninside = "left_sleeve"\n'
+    assert_names(error_of(sideways, build), "actions[1] (align).through", "'in', 'out' or 'auto'")

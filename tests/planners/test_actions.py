@@ -644,6 +644,31 @@ def test_an_align_crossing_counts_only_with_the_hand_inside_the_tube_behind_the_
     assert align._inside(plain, wrist, hand, g.vertices)
 
 
+def test_an_align_told_the_way_through_tests_the_hand_or_the_wrist_whatever_its_path():
+    from planners.align import Align, _Hand
+    from planners.geometry import tube_faces
+    from sim.garments import sleeve
+
+    g = sleeve(radius=0.08, length=0.5, target_triangles=300)  # along +x from the origin
+    arm = _Hand(None, g.feature("left_armhole"), None, tube_faces(g.faces, g.region("left_sleeve")))
+    # The hand backs out through the opening, away from the tube, its wrist still held in
+    # the tube's first few cm: read from its path that is a way out, and the wrist counts.
+    wrist, hand, prev = (
+        np.array([0.03, 0.0, 0.0]),
+        np.array([-0.06, 0.0, 0.0]),
+        np.array([-0.04, 0.0, 0.0]),
+    )
+    spec = dict(effector="l_hand", feature="left_armhole", inside="left_sleeve")
+    assert Align(_spec("align", **spec))._inside(arm, wrist, hand, g.vertices, prev=prev)
+    # Told that the way through is in, only the hand itself counts: it is outside.
+    told_in = Align(_spec("align", through="in", **spec))
+    assert not told_in._inside(arm, wrist, hand, g.vertices, prev=prev)
+    assert told_in._inside(arm, hand, wrist, g.vertices, prev=hand)  # hand in: counts
+    told_out = Align(_spec("align", through="out", **spec))
+    assert told_out._inside(arm, wrist, hand, g.vertices, prev=prev)
+    assert not told_out._inside(arm, hand, wrist, g.vertices, prev=hand)
+
+
 def test_an_outward_align_counts_a_crossing_only_going_out_of_the_side_region():
     from planners.align import Align, _Hand
     from sim.garments import make_garment
