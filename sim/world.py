@@ -79,6 +79,8 @@ class KinematicBody:
         if missing:
             raise ValueError(f"{name}: URDF joints and joint_order differ: {sorted(missing)}")
         self._pb = np.array([pb_names.index(n) for n in self.joint_names], dtype=int)
+        self._pb_list = self._pb.tolist()  # for the velocity motors (World.body_velocity)
+        self._motor_forces = [KINEMATIC_FORCE] * self.n_joints
         self.q = np.zeros(self.n_joints)
 
     def set_state(self, q: np.ndarray, qdot: np.ndarray | None = None) -> None:
@@ -98,10 +100,10 @@ class KinematicBody:
             # Hold each joint at its commanded velocity instead.
             pb.setJointMotorControlArray(
                 self.uid,
-                self._pb.tolist(),
+                self._pb_list,
                 pb.VELOCITY_CONTROL,
                 targetVelocities=qdot.tolist(),
-                forces=[KINEMATIC_FORCE] * self.n_joints,
+                forces=self._motor_forces,
                 physicsClientId=c,
             )
         self.q = q.copy()
