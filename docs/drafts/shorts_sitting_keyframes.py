@@ -1,0 +1,137 @@
+"""Solve the seated-shorts draft's keyframes with the collision-free IK (session 27).
+
+Prints the ``[motion] keyframes`` lines of ``docs/drafts/shorts-sitting.toml``; each
+stage below places a foot (and, softly, its knee) or the two hands and lets the IK find
+collision-free joint angles, warm-started from the previous stage. The report on stderr
+gives each keyframe's closest sphere pair (negative: clear) and where feet and hands end.
+
+Run from the repository root: ``python docs/drafts/shorts_sitting_keyframes.py``
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from humans import Human
+from planners.ik import CollisionFreeIK, PositionTarget
+
+SEAT_M = 0.65  # a counter stool: the feet hang free and so do the leg tubes
+PELVIS_X = 0.08  # sitting on the stool's front half
+WAIST = (0.62, 0.53)  # the waistband held open (x, z), the hands at its hips
+HAND_Y = 0.21
+
+h = Human()
+tree = h.tree
+ik = CollisionFreeIK(tree, h.collision_pairs)
+
+
+def arm(s: str) -> list[str]:
+    return [f"{s}_{j}" for j in ("clavicle_elevation", "clavicle_protraction", "shoulder_flexion",
+                                 "shoulder_abduction", "shoulder_rotation", "elbow")]  # fmt: skip
+
+
+def leg(s: str) -> list[str]:
+    return [f"{s}_hip_flexion", f"{s}_hip_abduction", f"{s}_hip_rotation", f"{s}_knee"]
+
+
+def point(q: np.ndarray, name: str) -> np.ndarray:
+    e = h.end_effector(name)
+    T = tree.fk(q)[e.link]
+    return T[:3, :3] @ e.center + T[:3, 3]
+
+
+def joints(q: np.ndarray, **deg) -> np.ndarray:
+    q = q.copy()
+    for k, v in deg.items():
+        q[tree.index(k)] = v if k.startswith("pelvis_t") else np.radians(v)
+    return q
+
+
+def foot_to(q, s, foot, knee=None):
+    e, targets = h.end_effector(f"{s}_foot"), []
+    targets.append((e.link, e.center, foot))
+    if knee is not None:  # soft: keeps the knee in front of the hip, not out to the side
+        targets.append(PositionTarget(tree.index(f"{s}_knee"), np.zeros(3), np.array(knee), 30.0))
+    return ik.solve(q, leg(s), targets).q
+
+
+def hands_to(q, x, z, spine=True):
+    le, re = h.end_effector("l_hand"), h.end_effector("r_hand")
+    active = arm("l") + arm("r") + (["spine_flexion"] if spine else [])
+    targets = [(le.link, le.center, [x, HAND_Y, z]), (re.link, re.center, [x, -HAND_Y, z])]
+    return ik.solve(q, active, targets).q
+
+
+def side(s: str, **deg) -> dict:
+    return {f"{s}_{k}": v for k, v in deg.items()}
+
+
+TUCK = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-20, knee=135)
+RAISE = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-45, knee=90)
+X, Z = WAIST
+
+
+def stages():
+    q = joints(h.sitting(SEAT_M), pelvis_tx=PELVIS_X, spine_flexion=30, l_knee=110, r_knee=110)
+    q = hands_to(q, X, Z)
+    yield 0.0, q, "start: the waistband held open in front of the knees"
+    for s, y, t0 in (("l", 1, 0.75), ("r", -1, 3.25)):
+        q = hands_to(joints(q, **side(s, **TUCK)), X, Z)
+        yield t0, q, f"{s} knee up, foot tucked back"
+        q = hands_to(foot_to(joints(q, **side(s, **RAISE)), s, [X, 0.07 * y, 0.68]), X, Z)
+        yield t0 + 0.75, q, f"{s} foot over the waistband"
+        q = joints(q, **{f"{s}_ankle_flexion": -45})  # toes down
+        q = hands_to(foot_to(q, s, [X, 0.09 * y, 0.36], [0.50, 0.10 * y, 0.66]), X, Z)
+        yield t0 + 1.75, q, f"{s} foot in through the waistband"
+    for t0, fz, kz, hz, ankle, what in (
+        (5.75, 0.20, 0.62, 0.56, -45, "feet half-way down their leg tubes"),
+        (6.75, 0.10, 0.58, 0.57, -45, "feet at the leg openings"),
+        (7.5, 0.08, 0.56, 0.60, -20, "feet out"),
+    ):
+        q = joints(q, l_ankle_flexion=ankle, r_ankle_flexion=ankle)
+        for s, y in (("l", 1), ("r", -1)):
+            q = foot_to(q, s, [X, 0.09 * y, fz], [0.50, 0.09 * y, kz])
+        q = hands_to(q, X, hz)
+        yield t0, q, what
+    feet = point(q, "l_foot")
+    q = joints(q, pelvis_tx=PELVIS_X + 0.30, pelvis_tz=0.82, spine_flexion=30)
+    for s, y in (("l", 1), ("r", -1)):
+        q = foot_to(q, s, [feet[0] + 0.05, 0.09 * y, 0.06])
+    q = hands_to(q, tree.fk(q)[tree.index("l_knee"), 0, 3] + 0.05, 0.82, spine=False)
+    yield 8.75, q, "up off the stool"
+    hold = dict(clavicle_elevation=38, clavicle_protraction=30, shoulder_flexion=-34,
+                shoulder_abduction=-13, shoulder_rotation=36, elbow=79, wrist_flexion=-15,
+                wrist_deviation=-9)  # fmt: skip
+    straight = dict(hip_flexion=0, hip_abduction=0, hip_rotation=0, knee=0, ankle_flexion=0)
+    q = joints(q, pelvis_tx=feet[0] + 0.02, pelvis_tz=0.928, spine_flexion=0,
+               **side("l", **straight, **hold), **side("r", **straight, **hold))  # fmt: skip
+    yield 10.25, q, "standing, the hands at the waist"
+
+
+def main() -> None:
+    prev = None
+    for t, q, what in stages():
+        feet = [np.round(point(q, f), 2).tolist() for f in ("l_foot", "r_foot")]
+        pen = 1000 * tree.penetration(q, h.collision_pairs)
+        print(f"# {t:5.2f} {what}: closest pair {pen:.1f} mm, feet {feet}", file=sys.stderr)
+        deg, metres = {}, {}
+        for i, name in enumerate(tree.joint_names):
+            if prev is not None and abs(q[i] - prev[i]) < 1e-6:
+                continue
+            if tree.links[i].kind == "prismatic":
+                if name in ("pelvis_tx", "pelvis_tz"):
+                    metres[name] = round(float(q[i]), 3)
+            elif prev is not None or abs(q[i]) > 1e-9:
+                deg[name] = round(float(np.degrees(q[i])), 3)
+        line = f"  {{ time_s = {t}, joints_deg = {{ "
+        line += ", ".join(f"{k} = {v}" for k, v in deg.items()) + " }"
+        if metres:
+            line += ", joints_m = { " + ", ".join(f"{k} = {v}" for k, v in metres.items()) + " }"
+        print(line + " },  # " + what)
+        prev = q
+
+
+if __name__ == "__main__":
+    main()
