@@ -77,10 +77,16 @@ def stages():
     q = joints(h.sitting(SEAT_M), pelvis_tx=PELVIS_X, spine_flexion=30, l_knee=110, r_knee=110)
     q = hands_to(q, X, Z)
     yield 0.0, q, "start: the waistband held open in front of the knees"
+    over = None
     for s, y, t0 in (("l", 1, 0.75), ("r", -1, 3.25)):
         q = hands_to(joints(q, **side(s, **TUCK)), X, Z)
         yield t0, q, f"{s} knee up, foot tucked back"
-        q = hands_to(foot_to(joints(q, **side(s, **RAISE)), s, [X, 0.07 * y, 0.68]), X, Z)
+        if over is None:
+            q = foot_to(joints(q, **side(s, **RAISE)), s, [X, 0.07 * y, 0.68])
+            over = {k[2:]: np.degrees(q[tree.index(k)]) for k in leg("l")}
+            q = hands_to(joints(q, **{f"{s}_ankle_flexion": -45}), X, Z)
+        else:  # the mirror of the left foot's pose over the waistband
+            q = hands_to(joints(q, **side(s, **over), **{f"{s}_ankle_flexion": -45}), X, Z)
         yield t0 + 0.75, q, f"{s} foot over the waistband"
         q = joints(q, **{f"{s}_ankle_flexion": -45})  # toes down
         q = hands_to(foot_to(q, s, [X, 0.09 * y, 0.36], [0.50, 0.10 * y, 0.66]), X, Z)
@@ -88,18 +94,20 @@ def stages():
     for t0, fz, kz, hz, ankle, what in (
         (5.75, 0.20, 0.62, 0.56, -45, "feet half-way down their leg tubes"),
         (6.75, 0.10, 0.58, 0.57, -45, "feet at the leg openings"),
-        (7.5, 0.08, 0.56, 0.60, -20, "feet out"),
+        (7.5, 0.08, 0.56, 0.66, -45, "feet out"),
     ):
         q = joints(q, l_ankle_flexion=ankle, r_ankle_flexion=ankle)
         for s, y in (("l", 1), ("r", -1)):
             q = foot_to(q, s, [X, 0.09 * y, fz], [0.50, 0.09 * y, kz])
-        q = hands_to(q, X, hz)
+        q = hands_to(q, X if t0 < 7 else 0.42, hz)
         yield t0, q, what
     feet = point(q, "l_foot")
     q = joints(q, pelvis_tx=PELVIS_X + 0.30, pelvis_tz=0.82, spine_flexion=30)
     for s, y in (("l", 1), ("r", -1)):
         q = foot_to(q, s, [feet[0] + 0.05, 0.09 * y, 0.06])
-    q = hands_to(q, tree.fk(q)[tree.index("l_knee"), 0, 3] + 0.05, 0.82, spine=False)
+    T = tree.fk(q)
+    mid = 0.5 * (T[tree.index("l_hip_flexion"), :3, 3] + T[tree.index("l_knee"), :3, 3])
+    q = hands_to(q, mid[0], mid[2] + 0.08, spine=False)
     yield 8.75, q, "up off the stool"
     hold = dict(clavicle_elevation=38, clavicle_protraction=30, shoulder_flexion=-34,
                 shoulder_abduction=-13, shoulder_rotation=36, elbow=79, wrist_flexion=-15,
