@@ -21,6 +21,7 @@ SEAT_M = 0.65  # a counter stool: the feet hang free and so do the leg tubes
 PELVIS_X = 0.08  # sitting on the stool's front half
 WAIST = (0.62, 0.53)  # the waistband held open (x, z), the hands at its hips
 HAND_Y = 0.21
+KNEE_W = 300.0  # the soft knee target's weight (30: the knees stayed out past the hands)
 
 h = Human()
 tree = h.tree
@@ -53,7 +54,9 @@ def foot_to(q, s, foot, knee=None):
     e, targets = h.end_effector(f"{s}_foot"), []
     targets.append((e.link, e.center, foot))
     if knee is not None:  # soft: keeps the knee in front of the hip, not out to the side
-        targets.append(PositionTarget(tree.index(f"{s}_knee"), np.zeros(3), np.array(knee), 30.0))
+        targets.append(PositionTarget(tree.index(f"{s}_knee"), np.zeros(3), np.array(knee), KNEE_W))
+    if knee is not None:  # warm start with the thigh in front of the hip
+        q = joints(q, **{f"{s}_hip_abduction": 5, f"{s}_hip_rotation": -10})
     return ik.solve(q, leg(s), targets).q
 
 
@@ -68,6 +71,7 @@ def side(s: str, **deg) -> dict:
     return {f"{s}_{k}": v for k, v in deg.items()}
 
 
+KNEES = ("l_knee", "r_knee")
 TUCK = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-20, knee=135)
 RAISE = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-45, knee=90)
 X, Z = WAIST
@@ -123,7 +127,11 @@ def main() -> None:
     for t, q, what in stages():
         feet = [np.round(point(q, f), 2).tolist() for f in ("l_foot", "r_foot")]
         pen = 1000 * tree.penetration(q, h.collision_pairs)
-        print(f"# {t:5.2f} {what}: closest pair {pen:.1f} mm, feet {feet}", file=sys.stderr)
+        knees = [np.round(tree.fk(q)[tree.index(k), :3, 3], 2).tolist() for k in KNEES]
+        print(
+            f"# {t:5.2f} {what}: closest pair {pen:.1f} mm, feet {feet} knees {knees}",
+            file=sys.stderr,
+        )
         deg, metres = {}, {}
         for i, name in enumerate(tree.joint_names):
             if prev is not None and abs(q[i] - prev[i]) < 1e-6:
