@@ -3,7 +3,7 @@
 Prints the ``[motion] keyframes`` lines of ``docs/drafts/shorts-sitting.toml``; each
 stage below places a foot (and, softly, its knee) or the two hands and lets the IK find
 collision-free joint angles, warm-started from the previous stage. The report on stderr
-gives each keyframe's closest sphere pair (negative: clear) and where feet and hands end.
+gives each keyframe's closest sphere pair (negative: clear) and where the feet and knees end.
 
 Run from the repository root: ``python docs/drafts/shorts_sitting_keyframes.py``
 """
@@ -55,8 +55,7 @@ def foot_to(q, s, foot, knee=None):
     targets.append((e.link, e.center, foot))
     if knee is not None:  # soft: keeps the knee in front of the hip, not out to the side
         targets.append(PositionTarget(tree.index(f"{s}_knee"), np.zeros(3), np.array(knee), KNEE_W))
-    if knee is not None:  # warm start with the thigh in front of the hip
-        q = joints(q, **{f"{s}_hip_abduction": 5, f"{s}_hip_rotation": -10})
+        q = joints(q, **{f"{s}_hip_abduction": 5, f"{s}_hip_rotation": -10})  # warm start
     return ik.solve(q, leg(s), targets).q
 
 
