@@ -1,8 +1,9 @@
-"""Solve the seated-shorts draft's keyframes with the collision-free IK (session 27).
+"""Solve the seated-shorts draft's keyframes with the collision-free IK (sessions 27-28).
 
 Prints the ``[motion] keyframes`` lines of ``docs/drafts/shorts-sitting.toml``; each
-stage below places a foot (and, softly, its knee) or the two hands and lets the IK find
-collision-free joint angles, warm-started from the previous stage. The report on stderr
+stage below places a foot (and, softly, its knee) or the two hands, or sets the legs'
+angles (straight, bent again, standing), and lets the IK find collision-free joint angles,
+warm-started from the previous stage. The report on stderr
 gives each keyframe's closest sphere pair (negative: clear) and where the feet and knees end.
 
 Run from the repository root: ``python docs/drafts/shorts_sitting_keyframes.py``
@@ -73,6 +74,10 @@ def side(s: str, **deg) -> dict:
 KNEES = ("l_knee", "r_knee")
 TUCK = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-20, knee=135)
 RAISE = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-45, knee=90)
+STRAIGHT_LEG = dict(hip_flexion=85, hip_abduction=0, hip_rotation=0, knee=5, ankle_flexion=0)
+STRAIGHTEN_S = 2.0  # half-way to straight legs (over 1 or 1.5 s: one leg dressed)
+DRAW_S = 1.0  # the waistband drawn from the knees to 0.25 m from the hips
+DRAW_DZ = 0.0  # the hands at the hip joints' height while they draw it
 X, Z = WAIST
 
 
@@ -94,31 +99,33 @@ def stages():
         q = joints(q, **{f"{s}_ankle_flexion": -45})  # toes down
         q = hands_to(foot_to(q, s, [X, 0.09 * y, 0.36], [0.50, 0.10 * y, 0.66]), X, Z)
         yield t0 + 1.75, q, f"{s} foot in through the waistband"
-    for t0, fz, kz, hz, ankle, what in (
-        (5.75, 0.20, 0.62, 0.56, -45, "feet half-way down their leg tubes"),
-        (6.75, 0.10, 0.58, 0.57, -45, "feet at the leg openings"),
-        (7.5, 0.08, 0.56, 0.66, -45, "feet out"),
-    ):
-        q = joints(q, l_ankle_flexion=ankle, r_ankle_flexion=ankle)
-        for s, y in (("l", 1), ("r", -1)):
-            q = foot_to(q, s, [X, 0.09 * y, fz], [0.50, 0.09 * y, kz])
-        q = hands_to(q, X if t0 < 7 else 0.42, hz)
-        yield t0, q, what
-    feet = point(q, "l_foot")
-    q = joints(q, pelvis_tx=PELVIS_X + 0.30, pelvis_tz=0.82, spine_flexion=30)
+    # Feet half-way down their leg tubes: the leg-opening Aligns start here.
+    q = joints(q, l_ankle_flexion=-45, r_ankle_flexion=-45)
     for s, y in (("l", 1), ("r", -1)):
-        q = foot_to(q, s, [feet[0] + 0.05, 0.09 * y, 0.06])
-    T = tree.fk(q)
-    mid = 0.5 * (T[tree.index("l_hip_flexion"), :3, 3] + T[tree.index("l_knee"), :3, 3])
-    q = hands_to(q, mid[0], mid[2] + 0.08, spine=False)
-    yield 8.75, q, "up off the stool"
+        q = foot_to(q, s, [X, 0.09 * y, 0.20], [0.50, 0.09 * y, 0.62])
+    q = hands_to(q, X, 0.56)
+    yield 5.75, q, "feet half-way down their leg tubes"
+    # Then the knees straighten instead of the feet stepping down: stepping down drops the
+    # knees 13 cm into the waistband's plane, which then rides round the knee corners and
+    # off (session 28: lost within 1.2 s in 14 variants). Straight legs have no corner.
+    q = joints(q, **side("l", **STRAIGHT_LEG), **side("r", **STRAIGHT_LEG))
+    knee = tree.fk(q)[tree.index("l_knee"), :3, 3]
+    q = hands_to(q, knee[0] + 0.10, knee[2] - 0.03)
+    yield 5.75 + STRAIGHTEN_S, q, "the knees straightened, the waistband held round them"
+    hip = tree.fk(q)[tree.index("l_hip_flexion"), :3, 3]
+    q = hands_to(q, hip[0] + 0.25, hip[2] + DRAW_DZ)
+    t = 5.75 + STRAIGHTEN_S + DRAW_S
+    yield t, q, "the waistband drawn along the thighs toward the hips"
+    q = joints(q, l_hip_flexion=90, r_hip_flexion=90, l_knee=90, r_knee=90)
+    yield t + 1.0, q, "the knees bent again, the feet down"
+    feet = point(q, "l_foot")
     hold = dict(clavicle_elevation=38, clavicle_protraction=30, shoulder_flexion=-34,
                 shoulder_abduction=-13, shoulder_rotation=36, elbow=79, wrist_flexion=-15,
                 wrist_deviation=-9)  # fmt: skip
     straight = dict(hip_flexion=0, hip_abduction=0, hip_rotation=0, knee=0, ankle_flexion=0)
-    q = joints(q, pelvis_tx=feet[0] + 0.02, pelvis_tz=0.928, spine_flexion=0,
+    q = joints(q, pelvis_tx=feet[0] - 0.08, pelvis_tz=0.928, spine_flexion=0,
                **side("l", **straight, **hold), **side("r", **straight, **hold))  # fmt: skip
-    yield 10.25, q, "standing, the hands at the waist"
+    yield t + 4.0, q, "standing, the hands at the waist"
 
 
 def main() -> None:
