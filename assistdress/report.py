@@ -44,7 +44,7 @@ def summary_table(m: dict) -> str:
             )
         )
     if "all_limbs_dressed" in m:
-        rows.append(("dressed", "yes" if m["all_limbs_dressed"] else "no"))
+        rows.append(("all limbs dressed", "yes" if m["all_limbs_dressed"] else "no"))
     if "collar_behind_neck" in m:
         rows.append(("collar behind neck", "yes" if m["collar_behind_neck"] else "no"))
     if "waistband" in m:
