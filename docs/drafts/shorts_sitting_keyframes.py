@@ -3,8 +3,8 @@
 Prints the ``[motion] keyframes`` lines of ``docs/drafts/shorts-sitting.toml``; each
 stage below places a foot (and, softly, its knee) or the two hands, or sets the legs'
 angles (straight, bent again, standing), and lets the IK find collision-free joint angles,
-warm-started from the previous stage. The report on stderr
-gives each keyframe's closest sphere pair (negative: clear) and where the feet and knees end.
+warm-started from the previous stage. The report on stderr gives each keyframe's closest
+sphere pair (negative: clear) and where the feet and knees end.
 
 Run from the repository root: ``python docs/drafts/shorts_sitting_keyframes.py``
 """
@@ -76,8 +76,7 @@ TUCK = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-20, knee=135)
 RAISE = dict(hip_flexion=120, hip_abduction=30, hip_rotation=-45, knee=90)
 STRAIGHT_LEG = dict(hip_flexion=85, hip_abduction=0, hip_rotation=0, knee=5, ankle_flexion=0)
 STRAIGHTEN_S = 2.0  # half-way to straight legs (over 1 or 1.5 s: one leg dressed)
-DRAW_S = 1.0  # the waistband drawn from the knees to 0.25 m from the hips
-DRAW_DZ = 0.0  # the hands at the hip joints' height while they draw it
+DRAW_S = 1.0  # the waistband drawn from the knees to 0.25 m from the hips, at their height
 X, Z = WAIST
 
 
@@ -107,13 +106,13 @@ def stages():
     yield 5.75, q, "feet half-way down their leg tubes"
     # Then the knees straighten instead of the feet stepping down: stepping down drops the
     # knees 13 cm into the waistband's plane, which then rides round the knee corners and
-    # off (session 28: lost within 1.2 s in 14 variants). Straight legs have no corner.
+    # off (session 28: lost within 1.4 s in 16 variants). Straight legs have no corner.
     q = joints(q, **side("l", **STRAIGHT_LEG), **side("r", **STRAIGHT_LEG))
     knee = tree.fk(q)[tree.index("l_knee"), :3, 3]
     q = hands_to(q, knee[0] + 0.10, knee[2] - 0.03)
     yield 5.75 + STRAIGHTEN_S, q, "the knees straightened, the waistband held round them"
     hip = tree.fk(q)[tree.index("l_hip_flexion"), :3, 3]
-    q = hands_to(q, hip[0] + 0.25, hip[2] + DRAW_DZ)
+    q = hands_to(q, hip[0] + 0.25, hip[2])
     t = 5.75 + STRAIGHTEN_S + DRAW_S
     yield t, q, "the waistband drawn along the thighs toward the hips"
     q = joints(q, l_hip_flexion=90, r_hip_flexion=90, l_knee=90, r_knee=90)
