@@ -39,7 +39,6 @@ RTDE_PORT, DASHBOARD_PORT, SCRIPT_PORT = 30004, 29999, 30003
 REALTIME_COMMANDS = {24, 11, 9, 10, 6, 25, 26, 27, 38, 58, 66, 67, 68, 69, 70, 71}
 MOVEJ, SPEEDJ, SERVOJ, SPEED_STOP, SERVO_STOP = 1, 9, 11, 15, 16
 PROTECTIVE_STOP, STOPJ, SET_WATCHDOG, STOP_SCRIPT = 31, 34, 35, 255
-MOTION_COMMANDS = {MOVEJ, SPEEDJ, SERVOJ, 2, 3, 4, 10, 12, 24, 41, 45, 51}
 RUNTIME_STOPPED, RUNTIME_PLAYING = 1, 2
 SAFETY_NORMAL, SAFETY_PROTECTIVE_STOP = 1, 3
 ROBOT_MODE_RUNNING = 7
@@ -593,12 +592,6 @@ class FakeUR:
     def stats(self) -> dict:
         """Commands received (host-monotonic time, id), joint positions, program state."""
         return self._ask("stats")
-
-    def motion_commands_after(self, t_monotonic: float) -> list[tuple[float, int]]:
-        """Motion commands (servoJ, moveJ, speedJ, ...) received after host time ``t``."""
-        return [
-            (t, c) for t, c in self.stats()["commands"] if t > t_monotonic and c in MOTION_COMMANDS
-        ]
 
     def close(self) -> None:
         """Stop the process (politely, then by force); idempotent."""

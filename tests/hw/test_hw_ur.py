@@ -65,6 +65,26 @@ def test_movej_runs_to_the_target(fake_ur, driver, ur5e):
     assert fake_ur.stats()["q"] == pytest.approx(target, abs=1e-6)
 
 
+class _CountingControl:
+    """Forwards to an RTDEControlInterface and counts the motion commands sent through it."""
+
+    MOTION = frozenset({"servoJ", "moveJ", "moveL", "speedJ", "speedL", "servoL", "servoC"})
+
+    def __init__(self, inner):
+        self._inner, self.sent = inner, 0
+
+    def __getattr__(self, name):
+        attr = getattr(self._inner, name)
+        if name not in self.MOTION:
+            return attr
+
+        def counted(*args, **kwargs):
+            self.sent += 1
+            return attr(*args, **kwargs)
+
+        return counted
+
+
 def _fault_worker(conn, max_data_age_s: float) -> None:  # runs in a child process
     """Connect, play, report: isolates the test process from ur_rtde's reconnect threads."""
     import numpy as np
@@ -82,13 +102,14 @@ def _fault_worker(conn, max_data_age_s: float) -> None:  # runs in a child proce
     resample(traj, 500.0, envelope)  # warm up the imports so that play starts at once
     d = URDriver("127.0.0.1", model.joint_names, hard_watchdog=False)
     d.connect(3.0)
+    d._rtde_c = counting = _CountingControl(d._rtde_c)
     conn.send("connected")
     monitor = RunMonitor(MonitorConfig(max_data_age_s=max_data_age_s), model.joint_names)
     report = play(traj, d, monitor, envelope)
-    returned = time.monotonic()
-    conn.send(
-        (report.as_dict(), report.stop_reason.host_time_s if report.stop_reason else None, returned)
-    )
+    sent_by_return = counting.sent
+    conn.send((report.as_dict(), report.stop_reason.host_time_s if report.stop_reason else None))
+    time.sleep(0.3)
+    conn.send(counting.sent - sent_by_return)  # motion commands sent after play returned
     d.close()
     conn.send("closed")
 
@@ -130,15 +151,22 @@ def test_injected_fault_ends_in_a_safe_stop(fake_ur, fault, value, kinds):
             assert time.monotonic() - trigger.fired_at < 5.0
             return
         assert parent.poll(0.0), "no report within 30 s"
-        report, tripped_at, returned = parent.recv()
+        report, tripped_at = parent.recv()
         assert not report["completed"]
         assert report["stop_reason"]["kind"] in kinds, report["stop_reason"]
         assert tripped_at - trigger.fired_at < 0.25
         assert report["stop_latency_s"] < 1.0
         assert report["samples_sent"] < report["samples_planned"]
         if fault != "drop":
-            time.sleep(0.3)
-            assert fake_ur.motion_commands_after(returned) == []  # nothing moves after the stop
+            # Nothing moves after the stop: the host sends no motion command once play has
+            # returned (counted where it is sent: the emulator stamps a command when it gets
+            # round to it, which on a loaded host can be after play returned), and the arm
+            # the emulator models stands still.
+            assert parent.poll(5.0)
+            assert parent.recv() == 0
+            q0 = fake_ur.stats()["q"]
+            time.sleep(0.2)
+            assert fake_ur.stats()["q"] == q0
         parent.poll(15.0)
     finally:
         proc.join(5.0)
