@@ -72,7 +72,12 @@ def _motion(sc: Scenario, where: str, tree, base, spec, model=None) -> Reference
                 "helper's keyframes as joints_deg",
             )
     tables = [
-        {"time_s": k.time_s, "joints_deg": dict(k.joints_deg), "joints_m": dict(k.joints_m)}
+        {
+            "time_s": k.time_s,
+            "joints_deg": dict(k.joints_deg),
+            "joints_m": dict(k.joints_m),
+            "rest": k.rest,
+        }
         for k in spec.keyframes
     ]
     try:

@@ -228,6 +228,7 @@ class KeyframeSpec:
     # The person's joint that ``points_m`` are offsets from (world axes, m), where that
     # joint is in the person's reference pose at the keyframe's time; None: world points.
     points_from: str | None = None
+    rest: bool = False  # every joint stops here; the motion before it ignores what follows
 
 
 @dataclass(frozen=True)
@@ -337,6 +338,7 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
             raise k.err(
                 "points_from", "points_m beside it (the offsets from that joint)", points_from
             )
+        rest = k.get("rest", bool, False, expected="true or false")
         k.done()
         out.append(
             KeyframeSpec(
@@ -345,6 +347,7 @@ def _motion(t: _Table, base_dir: Path) -> MotionSpec:
                 tuple((n, float(v)) for n, v in m.items()),
                 points,
                 points_from,
+                rest,
             )
         )
     t.done()

@@ -10,6 +10,11 @@ first and last keyframe) that passes through the keyframes, stopping only where 
 turns back (so it overshoots none of them), and whose stretch between two keyframes
 depends on those two and one either side alone (C1-smooth), so a queue's later keyframes
 can be tuned without moving what comes before.
+
+A keyframe marked ``rest`` stops every joint there, whichever interpolation: the spline
+is cut at it into pieces, each clamped at its ends, so the motion up to a rest keyframe
+does not depend on any keyframe after it (a queue can be extended past a pose that works
+without changing how it gets there).
 """
 
 from __future__ import annotations
@@ -23,10 +28,11 @@ from scipy.interpolate import CubicHermiteSpline, CubicSpline, PchipInterpolator
 
 @dataclass(frozen=True)
 class Keyframe:
-    """Named joint values (rad, m) at ``time_s``."""
+    """Named joint values (rad, m) at ``time_s``; ``rest``: every joint stops there."""
 
     time_s: float
     joints: Mapping[str, float]
+    rest: bool = False
 
 
 class ReferenceMotion:
@@ -73,14 +79,21 @@ class ReferenceMotion:
             rows.append(current)
         self.poses = np.array(rows)
         self.rest_to_rest = rest_to_rest
-        if len(times) == 1 or rest_to_rest:
-            self._spline = None
-        elif local:
-            slopes = PchipInterpolator(times, self.poses, axis=0).derivative()(times)
-            slopes[0] = slopes[-1] = 0.0  # at rest at the first and last keyframe
-            self._spline = CubicHermiteSpline(times, self.poses, slopes, axis=0)
-        else:
-            self._spline = CubicSpline(times, self.poses, axis=0, bc_type="clamped")
+        rests = [0] + [i for i, k in enumerate(keyframes) if k.rest and 0 < i < len(times) - 1]
+        rests.append(len(times) - 1)
+        # Pieces between rest keyframes (the first and last are at rest too): (end time, curve).
+        self._pieces = []
+        if len(times) > 1 and not rest_to_rest:
+            if local:
+                slopes = PchipInterpolator(times, self.poses, axis=0).derivative()(times)
+                slopes[rests] = 0.0
+            for a, b in zip(rests[:-1], rests[1:], strict=True):
+                t, poses = times[a : b + 1], self.poses[a : b + 1]
+                if local:
+                    piece = CubicHermiteSpline(t, poses, slopes[a : b + 1], axis=0)
+                else:
+                    piece = CubicSpline(t, poses, axis=0, bc_type="clamped")
+                self._pieces.append((times[b], piece))
 
     @property
     def duration(self) -> float:
@@ -93,9 +106,9 @@ class ReferenceMotion:
             k, s, _ = self._segment(t)
             a, b = self.poses[k], self.poses[k + 1]
             return self.tree.clamp(a + (b - a) * (10 * s**3 - 15 * s**4 + 6 * s**5))
-        if self._spline is None:
+        if not self._pieces:
             return self.tree.clamp(self.poses[0])
-        return self.tree.clamp(self._spline(t))
+        return self.tree.clamp(self._curve(t)(t))
 
     def velocity(self, t: float) -> np.ndarray:
         if len(self.times) == 1 or t <= self.times[0] or t >= self.times[-1]:
@@ -104,7 +117,14 @@ class ReferenceMotion:
             k, s, span = self._segment(float(t))
             a, b = self.poses[k], self.poses[k + 1]
             return (b - a) * (30 * s**2 - 60 * s**3 + 30 * s**4) / span
-        return self._spline(t, 1)
+        return self._curve(t)(t, 1)
+
+    def _curve(self, t: float):
+        """The piece of the spline that holds time ``t``."""
+        for end, curve in self._pieces:
+            if t <= end:
+                return curve
+        return self._pieces[-1][1]
 
     def _segment(self, t: float) -> tuple[int, float, float]:
         """(index of the keyframe before ``t``, progress 0..1 to the next, span in s)."""
@@ -130,11 +150,14 @@ def keyframes_from_tables(
         where = f"{source}: keyframes[{i}]"
         if not isinstance(tab.get("time_s"), int | float):
             raise ValueError(f"{where}.time_s: expected a number of seconds")
-        unknown = set(tab) - {"time_s", "joints_deg", "joints_m"}
+        unknown = set(tab) - {"time_s", "joints_deg", "joints_m", "rest"}
         if unknown:
             raise ValueError(
-                f"{where}: unknown key(s) {sorted(unknown)}; expected time_s, joints_deg, joints_m"
+                f"{where}: unknown key(s) {sorted(unknown)}; "
+                "expected time_s, joints_deg, joints_m, rest"
             )
+        if not isinstance(tab.get("rest", False), bool):
+            raise ValueError(f"{where}.rest: expected true or false, got {tab['rest']!r}")
         joints = {}
         for key, kind, scale in (
             ("joints_deg", "revolute", np.pi / 180),
@@ -153,5 +176,5 @@ def keyframes_from_tables(
                 if not isinstance(value, int | float) or isinstance(value, bool):
                     raise ValueError(f"{where}.{key}.{name}: expected a number, got {value!r}")
                 joints[name] = float(value) * scale
-        out.append(Keyframe(float(tab["time_s"]), joints))
+        out.append(Keyframe(float(tab["time_s"]), joints, bool(tab.get("rest", False))))
     return out

@@ -347,6 +347,21 @@ def test_a_motion_can_be_interpolated_locally():
     assert_names(msg, "[assistant.motion].interpolation", "rest-to-rest")
 
 
+def test_a_rest_keyframe_cuts_the_motion_there():
+    rest = "  { time_s = 1.0, joints_deg = { l_elbow = 30 }, rest = true },\n"
+    after = "  { time_s = 2.0, joints_deg = { l_elbow = %d } },\n"
+    texts = [
+        replace("  { time_s = 1.0, joints_deg = { l_elbow = 30 } },\n", rest + after % v)
+        for v in (80, 10)
+    ]
+    assert [k.rest for k in parse(texts[0]).human_motion.keyframes] == [False, True, False]
+    a, b = (build(t).human_motion for t in texts)
+    np.testing.assert_array_equal(a.at(0.6), b.at(0.6))  # the motion to 1 s ignores 2 s
+    assert not np.allclose(a.at(1.5), b.at(1.5))
+    msg = error_of(texts[0].replace("rest = true", "rest = 1"))
+    assert_names(msg, "[motion].keyframes[1].rest", "true or false")
+
+
 ACTION_TAIL = '[[actions]]\ntype = "track"\nduration_s = 1.0\n'
 
 

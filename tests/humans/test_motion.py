@@ -98,7 +98,7 @@ def test_clamped_to_the_joint_limits(human):
         Keyframe(3.0, {"l_elbow": 0.0}),
     ]
     m = ReferenceMotion(tree, human.standing(), frames)
-    raw = m._spline(1.5)[i]
+    raw = m._curve(1.5)(1.5)[i]
     assert raw > upper + 1e-3  # the spline itself overshoots the limit ...
     t = np.linspace(0, 3, 301)
     values = np.array([m.at(x)[i] for x in t])
@@ -247,3 +247,41 @@ def test_local_interpolation_moves_through_keyframes_and_each_stretch_is_its_own
     spline = ReferenceMotion(human.tree, base, frames)
     spline_later = ReferenceMotion(human.tree, base, [*frames[:4], Keyframe(4.0, {"l_elbow": 1.4})])
     assert not np.allclose(spline.at(0.5), spline_later.at(0.5))  # one spline couples them
+
+
+@pytest.mark.parametrize("local", [False, True])
+def test_a_rest_keyframe_stops_the_motion_and_cuts_it_from_what_follows(human, local):
+    """``rest``: every joint at rest there, and the motion up to it the same whatever the
+    keyframes after it, for one spline as for the local cubic; without it they couple."""
+    base = human.standing()
+    e = human.tree.index("l_elbow")
+    frames = [Keyframe(float(i), {"l_elbow": v}) for i, v in enumerate([0.2, 1.2, 0.6])]
+    rest = [*frames[:2], Keyframe(2.0, {"l_elbow": 0.6}, rest=True)]
+    alone = ReferenceMotion(human.tree, base, rest, local=local)
+    for later in (1.4, 0.1):
+        longer = ReferenceMotion(
+            human.tree, base, [*rest, Keyframe(3.0, {"l_elbow": later})], local=local
+        )
+        for t in np.linspace(0.0, 2.0, 21):
+            np.testing.assert_array_equal(longer.at(t), alone.at(t))
+        assert longer.at(3.0)[e] == pytest.approx(later)
+        assert abs(longer.velocity(2.0 - 1e-6)[e]) < 1e-4  # stopped at the rest keyframe
+        assert abs(longer.velocity(2.0 + 1e-6)[e]) < 1e-4
+        assert abs(longer.velocity(2.5)[e]) > 0.1  # and on to the next
+        h = 1e-5
+        for t in (0.5, 1.7, 2.3):
+            fd = (longer.at(t + h)[e] - longer.at(t - h)[e]) / (2 * h)
+            assert longer.velocity(t)[e] == pytest.approx(fd, abs=1e-5)
+    coupled = [
+        ReferenceMotion(human.tree, base, [*frames, Keyframe(3.0, {"l_elbow": v})], local=local)
+        for v in (1.4, 0.1)
+    ]
+    assert not np.allclose(coupled[0].at(1.5), coupled[1].at(1.5))
+
+
+def test_keyframe_tables_take_rest(human):
+    tables = [{"time_s": 0.0}, {"time_s": 1.0, "joints_deg": {"l_elbow": 30}, "rest": True}]
+    frames = keyframes_from_tables(tables, human.tree)
+    assert [k.rest for k in frames] == [False, True]
+    with pytest.raises(ValueError, match=r"keyframes\[1\].rest: expected true or false"):
+        keyframes_from_tables([{"time_s": 0.0}, {"time_s": 1.0, "rest": "yes"}], human.tree)
