@@ -956,3 +956,16 @@ def test_an_align_told_its_way_through_needs_the_tube_and_a_known_way():
     build(text.replace('through = "in"', 'through = "in"\ninside = "left_sleeve"'))
     sideways = MINIMAL + "\n" + align + 'through = "sideways"\ninside = "left_sleeve"\n'
     assert_names(error_of(sideways, build), "actions[1] (align).through", "'in', 'out' or 'auto'")
+
+
+def test_the_seated_shorts_keyframes_are_what_their_script_solves(capsys):
+    """`scripts/shorts_sitting_keyframes.py` prints the shipped file's keyframe lines: a
+    change to the IK or the body that moves them shows here, not as a failed dressing."""
+    import runpy
+
+    root = Path(__file__).parents[2]
+    runpy.run_path(str(root / "scripts" / "shorts_sitting_keyframes.py"), run_name="__main__")
+    solved = [line.split("  #")[0] for line in capsys.readouterr().out.splitlines()]
+    text = (root / "assistdress" / "scenarios" / "shorts-sitting.toml").read_text()
+    block = text[text.index("keyframes = [\n") :].split("\n]\n")[0].splitlines()[1:]
+    assert solved == [line.split("  #")[0] for line in block]
