@@ -12,29 +12,19 @@ is left inside the body and the helper stays clear of the head.
 
 from __future__ import annotations
 
-import dataclasses
-
 import numpy as np
 import pytest
-
-from assistdress.runner import run_scenario
-from assistdress.scenario import load_scenario
+from coarse_runs import run_shipped_coarse
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
 TRIANGLES = 500
 
 
-def _coarse():
-    sc = load_scenario("robe-assisted")
-    return dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=TRIANGLES))
-
-
 @pytest.fixture(scope="module")
 def coarse_run(tmp_path_factory):
-    return run_scenario(
-        _coarse(), video=False, quiet=True, folder=tmp_path_factory.mktemp("robe") / "run"
-    )
+    folder = tmp_path_factory.mktemp("robe") / "run"
+    return run_shipped_coarse("robe-assisted", TRIANGLES, folder)
 
 
 def test_every_action_of_the_queue_succeeds(coarse_run):

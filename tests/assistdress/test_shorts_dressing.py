@@ -11,13 +11,10 @@ than where it sits worn.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
-
-from assistdress.runner import run_scenario
-from assistdress.scenario import load_scenario
+from coarse_runs import run_shipped_coarse
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
@@ -27,11 +24,8 @@ TRIANGLES = 300
 
 @pytest.fixture(scope="module")
 def shorts_run(tmp_path_factory):
-    sc = load_scenario("shorts-standing")  # the shipped file, by name
-    sc = dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=TRIANGLES))
-    return run_scenario(
-        sc, video=False, quiet=True, folder=tmp_path_factory.mktemp("shorts") / "run"
-    )
+    folder = tmp_path_factory.mktemp("shorts") / "run"
+    return run_shipped_coarse("shorts-standing", TRIANGLES, folder)
 
 
 def test_every_action_succeeds_and_little_cloth_is_left_inside_the_body(shorts_run):

@@ -11,13 +11,10 @@ straightening of the knees that follows swings the feet out of the leg openings.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 
 import pytest
-
-from assistdress.runner import run_scenario
-from assistdress.scenario import load_scenario
+from coarse_runs import run_shipped_coarse
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
@@ -26,11 +23,8 @@ TRIANGLES = 300
 
 @pytest.fixture(scope="module")
 def seated_run(tmp_path_factory):
-    sc = load_scenario("shorts-sitting")  # the shipped file, by name
-    sc = dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=TRIANGLES))
-    return run_scenario(
-        sc, video=False, quiet=True, folder=tmp_path_factory.mktemp("seated") / "run"
-    )
+    folder = tmp_path_factory.mktemp("seated") / "run"
+    return run_shipped_coarse("shorts-sitting", TRIANGLES, folder)
 
 
 def _actions(run):
