@@ -15,3 +15,16 @@ def run_shipped_coarse(name: str, triangles: int, folder: Path) -> RunResult:
     sc = load_scenario(name)  # the shipped file, by name
     sc = dataclasses.replace(sc, garment=dataclasses.replace(sc.garment, triangles=triangles))
     return run_scenario(sc, video=False, quiet=True, folder=folder)
+
+
+def assert_both_legs_dressed_with_the_waistband_at_the_waist(metrics: dict) -> None:
+    """A shorts run's end state: each leg dressed with at least 70% of what its tube
+    covers worn as cut inside it, and the waistband round the trunk at the waist."""
+    for limb in ("left_leg", "right_leg"):
+        d = metrics["limbs"][limb]
+        assert d["dressed"], (limb, d)
+        assert d["cut_covered_fraction"] >= 0.7, (limb, d)
+    assert metrics["all_limbs_dressed"]
+    assert metrics["waistband"]["around_trunk"] and metrics["waistband"]["at_waist"], metrics[
+        "waistband"
+    ]

@@ -14,7 +14,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from coarse_runs import run_shipped_coarse
+from coarse_runs import (
+    assert_both_legs_dressed_with_the_waistband_at_the_waist,
+    run_shipped_coarse,
+)
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
@@ -36,13 +39,7 @@ def test_every_action_succeeds_and_little_cloth_is_left_inside_the_body(shorts_r
 
 
 def test_both_legs_end_in_their_tubes_with_the_waistband_at_the_waist(shorts_run):
-    m = shorts_run.metrics
-    for limb in ("left_leg", "right_leg"):
-        d = m["limbs"][limb]
-        assert d["dressed"], (limb, d)
-        assert d["cut_covered_fraction"] >= 0.7, (limb, d)
-    assert m["all_limbs_dressed"]
-    assert m["waistband"]["around_trunk"] and m["waistband"]["at_waist"], m["waistband"]
+    assert_both_legs_dressed_with_the_waistband_at_the_waist(shorts_run.metrics)
 
 
 def test_no_leg_is_in_before_its_foot_is_raised_over_the_waistband(shorts_run):

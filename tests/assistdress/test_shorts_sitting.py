@@ -14,7 +14,10 @@ from __future__ import annotations
 import json
 
 import pytest
-from coarse_runs import run_shipped_coarse
+from coarse_runs import (
+    assert_both_legs_dressed_with_the_waistband_at_the_waist,
+    run_shipped_coarse,
+)
 
 pytestmark = [pytest.mark.sim, pytest.mark.slow]
 
@@ -38,13 +41,7 @@ def test_the_run_ends_with_little_cloth_inside_the_body(seated_run):
 
 
 def test_both_legs_end_in_their_tubes_with_the_waistband_round_the_waist(seated_run):
-    m = seated_run.metrics
-    for limb in ("left_leg", "right_leg"):
-        d = m["limbs"][limb]
-        assert d["dressed"], (limb, d)
-        assert d["cut_covered_fraction"] >= 0.7, (limb, d)
-    assert m["all_limbs_dressed"]
-    assert m["waistband"]["around_trunk"] and m["waistband"]["at_waist"], m["waistband"]
+    assert_both_legs_dressed_with_the_waistband_at_the_waist(seated_run.metrics)
 
 
 def test_each_foot_goes_in_through_the_waistband_and_out_of_its_leg_opening(seated_run):
