@@ -5,6 +5,7 @@ assistdress check SCENARIO         parse and resolve a scenario without simulati
 assistdress list                   shipped scenarios and garment kinds
 assistdress garment KIND --out DIR [--triangles N] [--symmetric] [--even-sleeves]
     [--fixed-armholes]
+assistdress branch BASE TAIL...    simulate BASE's beginning once, then each TAIL's ending
 assistdress hw dry-run|play ...    see ``assistdress hw --help``
 """
 
@@ -100,11 +101,13 @@ def _parser() -> argparse.ArgumentParser:
 
     add_hw_commands(sub)
 
+    from assistdress.branch import add_branch_commands
     from assistdress.regress import add_regress_commands
     from assistdress.sweep import add_sweep_commands
 
     add_regress_commands(sub)
     add_sweep_commands(sub)
+    add_branch_commands(sub)
     return p
 
 

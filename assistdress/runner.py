@@ -123,6 +123,7 @@ def run_scenario(
     quiet: bool = False,
     folder: Path | None = None,
     max_sim_s: float | None = None,
+    branching=None,
 ) -> RunResult:
     """Simulate ``sc`` and write its run folder under ``out_root``.
 
@@ -134,6 +135,8 @@ def run_scenario(
         quiet: no progress line.
         folder: write exactly here instead of a new timestamped folder.
         max_sim_s: stop after this much simulated time (for short tests).
+        branching: an ``assistdress.branch.Branching``: stop before its action and fork
+            there, one child process per tail (:func:`assistdress.branch.run_branches`).
 
     Returns:
         The folder, the metrics, and whether every action succeeded.
@@ -147,13 +150,13 @@ def run_scenario(
     log.addHandler(handler)
     log.setLevel(logging.INFO)
     try:
-        return _run(sc, folder, gui, video, quiet, max_sim_s, wall0)
+        return _run(sc, folder, gui, video, quiet, max_sim_s, wall0, branching, handler)
     finally:
         log.removeHandler(handler)
         handler.close()
 
 
-def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
+def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, branching=None, handler=None):
     # PyBullet loads here, not when the module is imported (`import assistdress` stays light).
     from sim.render import Camera, VideoWriter, render_frame
     from sim.world import SimulationBlowUp, World
@@ -198,6 +201,7 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
     want_video = sc.sim.video if video is None else video
     progress = None if quiet else Progress(sc.name, min(expected_duration(sc), max_sim_s or 1e9))
     ctx = None
+    child = False  # a forked branch (assistdress.branch) ends in os._exit, not in a return
     try:
         ctx = build_context(sc, models, world, control_dt)
         timing["setup_s"] = time.perf_counter() - t_setup
@@ -222,7 +226,26 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
 
         record()
         stop = False
-        for ai, spec in enumerate(sc.actions):
+        ai = -1
+        while ai + 1 < len(sc.actions):
+            ai += 1
+            if branching is not None and not child and ai == branching.at_action:
+                if progress:
+                    progress.update(ctx.time, "branching", world.steps, force=True)
+                    progress.done()
+                    progress = None
+                tail = branching.fork(ctx)
+                if tail is None:  # the parent, once every tail has run
+                    status = "stopped"
+                    reason = f"branched before action {ai} into {len(branching.tails)} tail(s)"
+                    break
+                child = True
+                sc, folder = tail.scenario, tail.folder
+                handler = _child_log(folder, handler)
+                folder.mkdir(parents=True, exist_ok=True)
+                atomic_write(folder / "scenario.toml", Path(sc.path).read_text())
+                atomic_write(folder / "scenario.resolved.json", json.dumps(_jsonable(sc), indent=1))
+            spec = sc.actions[ai]
             action = action_class(spec.type)(spec)
             action.record.start_time = ctx.time
             records.append(action.record)
@@ -320,7 +343,27 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0) -> RunResult:
             dt,
         )
         world.close()
+        if child:
+            from assistdress.branch import child_exit
+
+            child_exit(result.ok)
     return result
+
+
+def _child_log(folder: Path, handler):
+    """A forked branch's ``run.log``: the shared beginning's lines, then its own."""
+    folder.mkdir(parents=True, exist_ok=True)
+    head = ""
+    if handler is not None:
+        handler.flush()
+        log.removeHandler(handler)
+        head = Path(handler.baseFilename).read_text()
+        handler.close()
+    (folder / "run.log").write_text(head)
+    new = logging.FileHandler(folder / "run.log", mode="a")
+    new.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
+    log.addHandler(new)
+    return new
 
 
 def _write_npz(path: Path, **arrays) -> None:
