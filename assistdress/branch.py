@@ -276,7 +276,18 @@ def run_branches(
         built.append(Tail(tail, out / tail.name, motions))
     br = Branching(k, built, jobs, on_finish, on_start)
     t0 = time.perf_counter()
-    run_scenario(base, out, video=False, quiet=quiet, folder=out / "base", branching=br)
+    res = run_scenario(base, out, video=False, quiet=quiet, folder=out / "base", branching=br)
+    ran = {r["tail"] for r in br.results}
+    for tail in built:
+        if tail.scenario.name not in ran:  # the beginning blew up or was interrupted
+            br._finish(
+                tail,
+                {
+                    "status": "not_run",
+                    "reason": f"the shared beginning ended before action {k}: "
+                    f"{res.metrics['status']} {res.metrics['reason']}".strip(),
+                },
+            )
     order = {t.name: i for i, t in enumerate(tails)}
     rows = sorted(br.results, key=lambda r: order[r["tail"]])
     summary = {

@@ -153,3 +153,20 @@ def test_the_base_folder_holds_the_shared_beginning_and_results_name_every_tail(
     assert "moved.toml" in moved["reason"] and "spine_twist" in moved["reason"]
     assert not (out / "moved").exists()
     assert code == 1
+
+
+@pytestmark_sim
+def test_tails_the_beginning_never_reached_are_reported_not_run(tmp_path, monkeypatch):
+    from assistdress import branch
+    from sim.world import SimulationBlowUp, World
+
+    def blow_up(self, pos, dt):
+        raise SimulationBlowUp("a cloth vertex at 99 m/s (test)")
+
+    monkeypatch.setattr(World, "check_health", blow_up)
+    a = coarse(write_tail(tmp_path, "a", SHORTER_IDLE))
+    k, rows = branch.run_branches(coarse(SLICE), [a], tmp_path / "out", quiet=True)
+    assert k == 6 and rows[0]["status"] == "not_run"
+    assert "before action 6: blown_up" in rows[0]["reason"]
+    res = json.loads((tmp_path / "out" / "results.json").read_text())
+    assert res["tails"][0]["status"] == "not_run"
