@@ -119,7 +119,7 @@ def build_models(sc: Scenario) -> Models:
     Raises:
         ScenarioError: for names the models do not know.
     """
-    human = Human(BodyShape(sc.human.height_m, sc.human.mass_kg, sc.human.trapezius))
+    human = Human(BodyShape(sc.human.height_m, sc.human.mass_kg))
     q0 = human_start_pose(human, sc.human)
     human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)
     kf = sc.human_motion.keyframes

@@ -184,7 +184,6 @@ class HumanSpec:
     yaw_deg: float = 0.0
     seat_height_m: float = 0.45
     start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
-    trapezius: bool = False  # collision ridges from the neck to the shoulders (BodyShape)
 
 
 @dataclass(frozen=True)
@@ -440,7 +439,6 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         yaw_deg=h.number("yaw_deg", 0.0, -360, 360),
         seat_height_m=h.number("seat_height_m", 0.45, 0.2, 1.0),
         start_reach=_reach(h),
-        trapezius=h.get("trapezius", bool, False),
     )
     h.done()
 

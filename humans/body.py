@@ -111,10 +111,6 @@ class BodyShape:
 
     height_m: float = 1.75
     mass_kg: float = 70.0
-    # Upper trapezius: a ridge from the base of the neck to each shoulder, for collars and
-    # garment shoulders to rest on (without it the back of the shoulders falls away behind
-    # the clavicles and a collar let go slides down the upper back).
-    trapezius: bool = False
 
     def __post_init__(self) -> None:
         if not 0.5 <= self.height_m <= 2.5:
@@ -228,8 +224,6 @@ class HumanBuilder:
                 0.8 * r_t,
             ),
         )
-        if s.trapezius:
-            torso_caps += self.trapezius_capsules(neck_z)
         torso = self.chain(
             ("spine_flexion", "spine_lateral", "spine_twist"),
             pelvis,
@@ -269,19 +263,6 @@ class HumanBuilder:
             self.arm(side, torso, neck_z)
             self.leg(side, pelvis, hip_half)
         return self.links
-
-    def trapezius_capsules(self, neck_z: float) -> tuple[Capsule, ...]:
-        """Left and right upper trapezius (torso frame): from beside the back of the neck's
-        base out to above the back of each shoulder, their tops level with the clavicles'."""
-        s = self.s
-        h = s.height_m
-        r = 0.02 * h
-        caps = []
-        for sign in (1.0, -1.0):
-            a = (-0.012 * h, sign * 0.02 * h, neck_z - 0.005 * h)
-            b = (-0.012 * h, sign * 0.085 * h, neck_z - 0.017 * h)
-            caps.append(Capsule(a, b, r))
-        return tuple(caps)
 
     def arm(self, side: str, torso: int, neck_z: float) -> None:
         s = self.s

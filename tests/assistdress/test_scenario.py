@@ -439,18 +439,6 @@ def test_body_velocity_is_a_switch():
     assert_names(msg, "[simulation].body_velocity")
 
 
-def test_trapezius_is_a_switch_that_reaches_the_body():
-    from assistdress.build import build_models
-
-    assert parse(MINIMAL).human.trapezius is False
-    on = parse(replace("height_m = 1.75\n", "height_m = 1.75\ntrapezius = true\n"))
-    assert on.human.trapezius is True
-    plain, ridged = build_models(parse(MINIMAL)).human, build_models(on).human
-    assert len(ridged.tree.sphere_radius) > len(plain.tree.sphere_radius)
-    msg = error_of(replace("height_m = 1.75\n", 'height_m = 1.75\ntrapezius = "yes"\n'))
-    assert_names(msg, "[human].trapezius")
-
-
 def test_grip_contact_is_a_switch():
     assert parse(MINIMAL).sim.grip_contact is True  # a gripping hand touches the cloth
     off = parse(replace("[motion]", "[simulation]\ngrip_contact = false\n[motion]"))

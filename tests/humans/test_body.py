@@ -244,35 +244,6 @@ def test_standing_and_sitting_are_free_of_sphere_overlaps(height, mass):
         assert h.tree.penetration(q) <= 0.0
 
 
-@pytest.mark.parametrize("height", [1.55, 1.75, 1.95])
-def test_the_trapezius_is_a_ridge_from_the_neck_to_each_shoulder_level_with_the_clavicles(
-    height,
-):
-    plain, tz = Human(BodyShape(height)), Human(BodyShape(height, trapezius=True))
-    torso = lambda h: np.array(h.tree.bodies)[h.tree.sphere_link] == "torso"  # noqa: E731
-    added = torso(tz).sum() - torso(plain).sum()
-    assert added > 0 and len(tz.tree.sphere_radius) - len(plain.tree.sphere_radius) == added
-    q = tz.standing()
-    c, r = tz.tree.sphere_centers(tz.tree.fk(q)), tz.tree.sphere_radius
-    ridge = c[torso(tz)][-added:], r[torso(tz)][-added:]
-    top = ridge[0][:, 2] + ridge[1]
-    neck = position(tz, q, "neck_flexion")
-    shoulder = position(tz, q, "r_shoulder_flexion")
-    clav_top = (c[:, 2] + r)[np.array(tz.tree.bodies)[tz.tree.sphere_link] == "r_clavicle"]
-    # Both sides, from beside the neck out to above the shoulder joints ...
-    y = ridge[0][:, 1]
-    assert y.max() > 0 > y.min()
-    assert np.abs(y).max() + ridge[1].max() >= abs(shoulder[1]) - 0.01
-    # ... at the height of the neck's base, level with the clavicles' tops, behind them.
-    assert abs(top.max() - neck[2]) < 0.04 * height
-    assert top.min() > clav_top.min() - 0.02
-    assert ridge[0][:, 0].max() < neck[0]
-    # The standard poses stay free of overlaps, and the arms hang as without it.
-    for pose in (tz.standing(), tz.sitting(0.45)):
-        assert tz.tree.penetration(pose, tz.collision_pairs) <= 0.0
-    assert tz.relaxed_arms == plain.relaxed_arms
-
-
 def test_crossing_the_arms_through_the_torso_is_detected(human):
     q = upright(human, l_shoulder_abduction=-0.5, l_shoulder_flexion=0.3, l_elbow=1.5)
     assert human.tree.penetration(q, human.collision_pairs) > 0.01
