@@ -12,20 +12,12 @@ import pytest
 
 from assistdress.branch import check_tails, first_difference
 from assistdress.cli import main
+from assistdress.regress import WALL_CLOCK_METRICS
 from assistdress.runner import run_scenario
 from assistdress.scenario import ScenarioError, load_scenario
 
 SLICE = Path(__file__).parent / "scenarios" / "robe-slice.toml"
 TRIANGLES = 300
-WALL_KEYS = {
-    "wall_s",
-    "cloth_sim_s",
-    "control_s",
-    "render_s",
-    "setup_s",
-    "ms_per_step",
-    "control_share_of_sim",
-}
 # The slice's queue ends: ... track (3), release l_hand (4), release r_hand (5), idle 1 s (6).
 SHORTER_IDLE = ('type = "idle"\nduration_s = 1.0', 'type = "idle"\nduration_s = 0.6')
 HOLD_ON = (
@@ -123,7 +115,7 @@ def branched(tmp_path_factory):
 def test_a_branched_tail_writes_the_run_folder_of_its_full_run(branched, name):
     root, _, full = branched
     f, g = full[name].folder, root / "out" / name
-    strip = lambda m: {k: v for k, v in m.items() if k not in WALL_KEYS}  # noqa: E731
+    strip = lambda m: {k: v for k, v in m.items() if k not in WALL_CLOCK_METRICS}  # noqa: E731
     assert strip(json.loads((g / "metrics.json").read_text())) == strip(full[name].metrics)
     with np.load(f / "cloth.npz") as da, np.load(g / "cloth.npz") as db:
         np.testing.assert_array_equal(da["times"], db["times"])
