@@ -203,11 +203,12 @@ class Branching:
                     os.kill(pid, signal.SIGTERM)
                 except ProcessLookupError:
                     pass
-            for pid in list(running):
+            for pid, tail in list(running.items()):
                 try:
-                    os.waitpid(pid, 0)
+                    _, status = os.waitpid(pid, 0)
                 except ChildProcessError:
-                    pass
+                    continue
+                self._finish(tail, self._outcome(tail, status))  # what it wrote when stopped
             raise
         return None
 

@@ -162,3 +162,42 @@ def test_tails_the_beginning_never_reached_are_reported_not_run(tmp_path, monkey
     assert "before action 6: blown_up" in rows[0]["reason"]
     res = json.loads((tmp_path / "out" / "results.json").read_text())
     assert res["tails"][0]["status"] == "not_run"
+
+
+@pytestmark_sim
+def test_a_terminated_branch_stops_its_tails_and_says_so(tmp_path, wait_for_log):
+    # SIGTERM to the command (a scheduler's, `timeout`'s) stops the tails running too; each
+    # writes what it recorded, and results.json names them interrupted.
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    long_idle = ('type = "idle"\nduration_s = 1.0', 'type = "idle"\nduration_s = 60.0')
+    a = write_tail(tmp_path, "a", long_idle)
+    b = write_tail(tmp_path, "b", HOLD_ON, long_idle)
+    root = Path(__file__).resolve().parents[2]
+    out = tmp_path / "out"
+    cmd = [sys.executable, "-m", "assistdress.cli", "branch", str(SLICE), str(a), str(b)]
+    proc = subprocess.Popen(
+        cmd + ["--triangles", str(TRIANGLES), "--jobs", "2", "--quiet", "--out", str(out)],
+        cwd=root,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )
+    try:
+        for name in ("a", "b"):  # both tails are past the branch point
+            assert wait_for_log(proc, out, f"{name}/run.log", "start action 6"), name
+        assert proc.poll() is None, proc.stdout.read().decode()
+        proc.send_signal(signal.SIGTERM)  # the parent only
+        text, _ = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, text.decode()
+    res = json.loads((out / "results.json").read_text())
+    assert [r["status"] for r in res["tails"]] == ["interrupted", "interrupted"], text.decode()
+    for name in ("a", "b"):
+        m = json.loads((out / name / "metrics.json").read_text())
+        assert m["status"] == "interrupted" and "SIGTERM" in m["reason"]
