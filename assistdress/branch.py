@@ -163,6 +163,7 @@ class Branching:
     on_finish: Callable[[Tail, dict], None] | None = None
     on_start: Callable[[Tail, float], None] | None = None
     results: list[dict] = dataclasses.field(default_factory=list)
+    forked: bool = False  # the beginning reached the branch point
 
     def fork(self, ctx) -> Tail | None:
         """Fork one child per tail (``jobs`` at a time) and wait for them all.
@@ -170,6 +171,7 @@ class Branching:
         Returns the child's tail in the child (its actors' motions already replaced), and
         None in the parent once every child has ended.
         """
+        self.forked = True
         running: dict[int, Tail] = {}
         pending = list(self.tails)
         try:
@@ -280,12 +282,13 @@ def run_branches(
     res = run_scenario(base, out, video=False, quiet=quiet, folder=out / "base", branching=br)
     ran = {r["tail"] for r in br.results}
     for tail in built:
-        if tail.scenario.name not in ran:  # the beginning blew up or was interrupted
+        if tail.scenario.name not in ran:  # the beginning blew up, or the command stopped
+            where = "at action" if br.forked else "before action"
             br._finish(
                 tail,
                 {
                     "status": "not_run",
-                    "reason": f"the shared beginning ended before action {k}: "
+                    "reason": f"not started: the shared beginning ended {where} {k}: "
                     f"{res.metrics['status']} {res.metrics['reason']}".strip(),
                 },
             )

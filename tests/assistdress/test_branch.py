@@ -159,7 +159,7 @@ def test_tails_the_beginning_never_reached_are_reported_not_run(tmp_path, monkey
     a = coarse(write_tail(tmp_path, "a", SHORTER_IDLE))
     k, rows = branch.run_branches(coarse(SLICE), [a], tmp_path / "out", quiet=True)
     assert k == 6 and rows[0]["status"] == "not_run"
-    assert "before action 6: blown_up" in rows[0]["reason"]
+    assert "ended before action 6: blown_up" in rows[0]["reason"]
     res = json.loads((tmp_path / "out" / "results.json").read_text())
     assert res["tails"][0]["status"] == "not_run"
 
