@@ -227,7 +227,9 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, branching=None, handle
         record()
         stop = False
         ai = -1
-        while ai + 1 < len(sc.actions):
+        # One more turn than actions: a branch point may be the end of the queue (tails that
+        # only add actions after it).
+        while ai < len(sc.actions):
             ai += 1
             if branching is not None and not child and ai == branching.at_action:
                 if progress:
@@ -245,6 +247,8 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, branching=None, handle
                 folder.mkdir(parents=True, exist_ok=True)
                 atomic_write(folder / "scenario.toml", Path(sc.path).read_text())
                 atomic_write(folder / "scenario.resolved.json", json.dumps(_jsonable(sc), indent=1))
+            if ai >= len(sc.actions):
+                break
             spec = sc.actions[ai]
             action = action_class(spec.type)(spec)
             action.record.start_time = ctx.time

@@ -201,3 +201,26 @@ def test_a_terminated_branch_stops_its_tails_and_says_so(tmp_path, wait_for_log)
     for name in ("a", "b"):
         m = json.loads((out / name / "metrics.json").read_text())
         assert m["status"] == "interrupted" and "SIGTERM" in m["reason"]
+
+
+@pytestmark_sim
+def test_tails_that_only_add_actions_branch_at_the_end_of_the_queue(tmp_path):
+    from assistdress import branch
+
+    longer = coarse(
+        write_tail(
+            tmp_path,
+            "longer",
+            (
+                'type = "idle"\nduration_s = 1.0',
+                'type = "idle"\nduration_s = 0.5\n\n[[actions]]\ntype = "idle"\nduration_s = 0.3',
+            ),
+        )
+    )
+    # The base is the tail's first seven actions: the tail only adds an eighth.
+    short = dataclasses.replace(longer, name="short", actions=longer.actions[:7])
+    assert first_difference(short, longer) == 7 == len(short.actions)
+    k, rows = branch.run_branches(short, [longer], tmp_path / "out", quiet=True)
+    assert k == 7 and rows[0]["status"] == "ok", rows[0]
+    actions = json.loads((tmp_path / "out" / "longer" / "actions.json").read_text())
+    assert len(actions) == 8 and actions[-1]["status"] == "done"
