@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from assistdress.regress import COMPLETED
 from assistdress.scenario import Scenario, ScenarioError
 
 # Scenario fields a tail may change; everything else must match the base.
@@ -327,18 +328,15 @@ def add_branch_commands(subparsers) -> None:
 
 
 def cmd_branch(args) -> int:
+    import argparse
+
+    from assistdress.cli import _scenario  # the --triangles and --seed overrides of `run`
     from assistdress.pool import sigterm_as_interrupt
-    from assistdress.scenario import load_scenario
 
     def load(name):
-        sc = load_scenario(name)
-        if args.triangles:
-            sc = dataclasses.replace(
-                sc, garment=dataclasses.replace(sc.garment, triangles=args.triangles)
-            )
-        if args.seed is not None:
-            sc = dataclasses.replace(sc, seed=args.seed)
-        return sc
+        return _scenario(
+            argparse.Namespace(scenario=name, triangles=args.triangles, seed=args.seed)
+        )
 
     if args.jobs < 1:
         raise ScenarioError(f"--jobs: expected a number >= 1, got {args.jobs}")
@@ -379,7 +377,7 @@ def _limbs(m: dict) -> str:
 
 def _row_text(m: dict) -> str:
     text = m.get("status", "?")
-    if m.get("status") not in ("ok", "stopped"):
+    if m.get("status") not in COMPLETED:
         text += f" ({m.get('reason', '')})"
     if "actions_failed" in m:
         text += f", {m['actions_failed']}/{m['actions']} actions failed"

@@ -244,7 +244,6 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, branching=None, handle
                 child = True
                 sc, folder = tail.scenario, tail.folder
                 handler = _child_log(folder, handler)
-                folder.mkdir(parents=True, exist_ok=True)
                 atomic_write(folder / "scenario.toml", Path(sc.path).read_text())
                 atomic_write(folder / "scenario.resolved.json", json.dumps(_jsonable(sc), indent=1))
             if ai >= len(sc.actions):
