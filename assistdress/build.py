@@ -120,6 +120,7 @@ def build_models(sc: Scenario) -> Models:
         ScenarioError: for names the models do not know.
     """
     human = Human(BodyShape(sc.human.height_m, sc.human.mass_kg))
+    _check_friction(sc, human)
     q0 = human_start_pose(human, sc.human)
     human_motion = _motion(sc, "motion", human.tree, q0, sc.human_motion, human)
     kf = sc.human_motion.keyframes
@@ -513,6 +514,17 @@ def effectors_for(model) -> dict[str, Effector]:
     return out
 
 
+def _check_friction(sc: Scenario, human: Human) -> None:
+    segments = set(human.tree.bodies)
+    for segment, _ in sc.human.friction:
+        if segment not in segments:
+            raise _err(
+                sc,
+                f"[human].friction.{segment}",
+                f"unknown body segment {segment!r}; expected one of: {', '.join(sorted(segments))}",
+            )
+
+
 def _check_actions(sc: Scenario, m: Models) -> None:
     actors = {"human": m.human}
     if m.assistant is not None:
@@ -614,6 +626,8 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         "human", h.urdf("human"), capsule_specs(h.tree), joint_order=h.tree.joint_names
     )
     body.set_state(models.human_q0)
+    for segment, coefficient in sc.human.friction:
+        body.set_friction(h.tree.body_link(segment), coefficient)
     actors = {
         "human": Actor(
             "human",

@@ -184,6 +184,9 @@ class HumanSpec:
     yaw_deg: float = 0.0
     seat_height_m: float = 0.45
     start_reach: tuple[tuple[str, str], ...] = ()  # (effector, feature): start holding there
+    # (segment, coefficient): the body's surface friction there (PyBullet's 0.5 elsewhere);
+    # cloth touching it slides with the garment material's friction times this
+    friction: tuple[tuple[str, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -368,6 +371,14 @@ def _reach(t: _Table) -> tuple[tuple[str, str], ...]:
     return tuple(reach.items())
 
 
+def _friction(t: _Table) -> tuple[tuple[str, float], ...]:
+    table = t.get("friction", dict, {}, expected="a table of body segment = friction coefficient")
+    for k, v in table.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 <= v <= 10:
+            raise t.err(f"friction.{k}", "a friction coefficient within 0..10", v)
+    return tuple((k, float(v)) for k, v in table.items())
+
+
 def _action(data: Any, i: int, file: str) -> ActionSpec:
     t = _Table(data, f"actions[{i}]", file)
     kind = t.choice("type", ACTION_TYPES, None)
@@ -439,6 +450,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         yaw_deg=h.number("yaw_deg", 0.0, -360, 360),
         seat_height_m=h.number("seat_height_m", 0.45, 0.2, 1.0),
         start_reach=_reach(h),
+        friction=_friction(h),
     )
     h.done()
 

@@ -112,6 +112,22 @@ class KinematicBody:
         """PyBullet's index of ``link`` (ours, in ``joint_order``; -1: the base)."""
         return int(self._pb[link]) if link >= 0 else -1
 
+    def set_friction(self, link: int, coefficient: float) -> None:
+        """The surface friction of ``link`` (ours; -1: the base). PyBullet gives every link
+        0.5, and a cloth node touching it slides with the cloth's ``frictionCoeff`` times
+        this (Bullet's deformable contact multiplies the two)."""
+        pb.changeDynamics(
+            self.uid,
+            self.pb_link(link),
+            lateralFriction=float(coefficient),
+            physicsClientId=self._world.client,
+        )
+
+    def friction(self, link: int) -> float:
+        """The surface friction of ``link`` (see :meth:`set_friction`)."""
+        info = pb.getDynamicsInfo(self.uid, self.pb_link(link), physicsClientId=self._world.client)
+        return float(info[1])
+
     def link_state(self, link: int):
         """Position, quaternion, linear and angular velocity of ``link`` (-1: the base)."""
         c = self._world.client

@@ -969,3 +969,34 @@ def test_the_seated_shorts_keyframes_are_what_their_script_solves(capsys):
     text = (root / "assistdress" / "scenarios" / "shorts-sitting.toml").read_text()
     block = text[text.index("keyframes = [\n") :].split("\n]\n")[0].splitlines()[1:]
     assert solved == [line.split("  #")[0] for line in block]
+
+
+def test_body_friction_by_segment():
+    assert parse(MINIMAL).human.friction == ()
+    text = replace("height_m = 1.75", "height_m = 1.75\nfriction = { torso = 3, neck = 2.5 }")
+    assert dict(parse(text).human.friction) == {"torso": 3.0, "neck": 2.5}
+    for bad in ("-1", "11", "'high'", "true"):
+        msg = error_of(
+            replace("height_m = 1.75", f"height_m = 1.75\nfriction = {{ torso = {bad} }}")
+        )
+        assert_names(msg, "[human].friction.torso", "within 0..10")
+    msg = error_of(replace("height_m = 1.75", "height_m = 1.75\nfriction = 3"))
+    assert_names(msg, "[human].friction", "body segment = friction")
+    msg = error_of(replace("height_m = 1.75", "height_m = 1.75\nfriction = { belly = 3 }"), build)
+    assert_names(msg, "[human].friction.belly", "unknown body segment 'belly'", "torso")
+
+
+@pytest.mark.sim
+def test_body_friction_reaches_the_simulator():
+    from assistdress.build import build_context
+    from sim.world import World
+
+    text = replace("height_m = 1.75", "height_m = 1.75\nfriction = { torso = 3, r_clavicle = 1.5 }")
+    sc = parse(text)
+    models = build_models(sc)
+    tree = models.human.tree
+    with World() as w:
+        body = build_context(sc, models, w, 1 / 60).actors["human"].body
+        assert body.friction(tree.body_link("torso")) == 3.0
+        assert body.friction(tree.body_link("r_clavicle")) == 1.5
+        assert body.friction(tree.body_link("l_clavicle")) == 0.5  # PyBullet's default

@@ -477,3 +477,54 @@ def test_a_moving_body_carries_the_cloth_on_it_by_friction(body_velocity, fricti
     else:
         assert abs(moved[1]) < 0.1 * plate_moved
     assert abs(moved[2]) < 0.01  # on the plate throughout
+
+
+SLAB_URDF = """<?xml version="1.0"?>
+<robot name="slab"><link name="base"><collision><origin xyz="0 0 0" rpy="0 {pitch} 0"/>
+<geometry><box size="0.6 0.6 0.04"/></geometry></collision></link></robot>"""
+
+
+def _square(n=8, size=0.2, z=0.04):
+    """A flat cloth square of 2 n^2 triangles, centred above the origin."""
+    from sim.garment import Garment
+
+    u = np.linspace(-size / 2, size / 2, n + 1)
+    x, y = np.meshgrid(u, u, indexing="ij")
+    verts = np.stack([x.ravel(), y.ravel(), np.full(x.size, z)], axis=1)
+    faces = []
+    for i in range(n):
+        for j in range(n):
+            a, b, c, d = (
+                i * (n + 1) + j,
+                (i + 1) * (n + 1) + j,
+                (i + 1) * (n + 1) + j + 1,
+                i * (n + 1) + j + 1,
+            )
+            faces += [(a, b, c), (a, c, d)]
+    return Garment("square", verts, np.array(faces), material="cotton")
+
+
+def test_a_body_segments_friction_holds_cloth_on_a_slope():
+    """Cloth on a slab tilted 20 deg: it slides down with the slab's friction at 0, and stays
+    with 4 (Bullet's contact friction is the cloth's times the body's)."""
+    from sim.world import World
+
+    g = _square()
+    pitch = np.radians(20.0)
+    g = dataclasses.replace(
+        g, vertices=g.vertices @ rot_axis((0.0, 1.0, 0.0), pitch).T
+    )  # lying on the tilted slab's top
+    material = get_material("cotton")
+    dt = stable_dt(g, material)
+    slid = {}
+    for friction in (0.0, 4.0):
+        with World(time_step=dt) as w:
+            body = w.add_kinematic("slab", SLAB_URDF.format(pitch=pitch), [])
+            body.set_friction(-1, friction)
+            assert body.friction(-1) == pytest.approx(friction)
+            cloth = w.add_cloth(g, material)
+            for _ in range(int(round(0.6 / dt))):
+                w.step()
+            slid[friction] = float(np.abs(cloth.positions()[:, 0] - g.vertices[:, 0]).mean())
+    assert slid[0.0] > 0.05  # slides several cm down the slope in 0.6 s
+    assert slid[4.0] < 0.2 * slid[0.0]
