@@ -47,6 +47,7 @@ class AxisGuide:
             opening, end = (ctx.garment.feature(f) for f in TUBE_ENDS[name])
             self.guides.append((person.effector(name), opening, end))
         self.joints = [j for e, _, _ in self.guides for j in limb_joints(person.tree, e.name)]
+        self._limb = np.array([person.tree.joint_names.index(j) for j in self.joints], dtype=int)
         self.ik = CollisionFreeIK(person.tree, person.pairs, base=person.base)
         self.offsets = {e.name: [] for e, _, _ in self.guides}
 
@@ -86,7 +87,12 @@ class AxisGuide:
                 targets.append(
                     PositionTarget(e.parent_joint_link, np.zeros(3), j - self.gain * radial_j, 1e4)
                 )
-        guided = self.ik.solve(person.q, self.joints, targets, q_ref=q, dt=ctx.control_dt).q
+        # The solve moves the guided limbs only, from where they are (their speed limits);
+        # every other joint takes the commanded pose: started from the current pose
+        # instead, the rest of the body would stand still while the limbs are guided.
+        start = np.array(q, dtype=float)
+        start[self._limb] = person.q[self._limb]
+        guided = self.ik.solve(start, self.joints, targets, q_ref=q, dt=ctx.control_dt).q
         T = person.fk(guided)
         for e, a, u, length in axes:  # how far off its axis each one is commanded
             self.offsets[e.name].append(float(np.linalg.norm(self._radial(T, e, a, u, length))))

@@ -302,11 +302,13 @@ def _sleeve_ctx(actor, armhole: np.ndarray, cuff: np.ndarray) -> DressingContext
     )
 
 
-def _guided_track(human, guide, **params):
-    """A 1 s Track of the left elbow beside a vertical sleeve 6 cm off the hand: the Track,
-    its poses, and how far the hand and the wrist end from the sleeve's axis."""
+def _guided_track(human, guide, also=None, **params):
+    """A 1 s Track of the left elbow (and the joints of ``also``) beside a vertical sleeve
+    6 cm off the hand: the Track, its poses, and how far the hand and the wrist end from the
+    sleeve's axis."""
     q0 = human.standing()
-    motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, {"l_elbow": 0.6})])
+    goal = {"l_elbow": 0.6, **(also or {})}
+    motion = ReferenceMotion(human.tree, q0, [Keyframe(0.0, {}), Keyframe(1.0, goal)])
     actor = _actor(human, q0, motion)
     hand = actor.effector_position("l_hand")
     # a vertical sleeve 6 cm beside the hand: a ring above it, a cuff below
@@ -336,6 +338,20 @@ def test_a_guided_track_keeps_the_hand_nearer_its_sleeves_axis(human):
     # only the guided arm's joints differ from the plain track's
     moved = np.abs(poses[-1] - plain_poses[-1]) > 1e-6
     assert all(n.startswith("l_") for n in np.array(human.tree.joint_names)[moved])
+
+
+def test_a_guided_track_moves_the_rest_of_the_body_as_the_reference_does(human):
+    """Guiding the left hand leaves every other joint to the reference: the trunk bending
+    and the right elbow folding in the same second end where the plain Track puts them."""
+    also = {"spine_flexion": 0.3, "r_elbow": 1.0}
+    _, plain_poses, _, _ = _guided_track(human, None, also)
+    _, poses, _, _ = _guided_track(human, ("l_hand",), also, guide_gain=1.0)
+    names = np.array(human.tree.joint_names)
+    others = ~np.char.startswith(names, "l_")
+    np.testing.assert_allclose(poses[-1][others], plain_poses[-1][others], atol=1e-9)
+    for j in also:
+        k = human.tree.joint_names.index(j)
+        assert poses[-1][k] - poses[0][k] > 0.25  # they moved, guided or not
 
 
 def test_a_track_guiding_the_wrist_too_points_the_hand_along_the_sleeve(human):
