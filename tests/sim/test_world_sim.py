@@ -484,36 +484,15 @@ SLAB_URDF = """<?xml version="1.0"?>
 <geometry><box size="0.6 0.6 0.04"/></geometry></collision></link></robot>"""
 
 
-def _square(n=8, size=0.2, z=0.04):
-    """A flat cloth square of 2 n^2 triangles, centred above the origin."""
-    from sim.garment import Garment
-
-    u = np.linspace(-size / 2, size / 2, n + 1)
-    x, y = np.meshgrid(u, u, indexing="ij")
-    verts = np.stack([x.ravel(), y.ravel(), np.full(x.size, z)], axis=1)
-    faces = []
-    for i in range(n):
-        for j in range(n):
-            a, b, c, d = (
-                i * (n + 1) + j,
-                (i + 1) * (n + 1) + j,
-                (i + 1) * (n + 1) + j + 1,
-                i * (n + 1) + j + 1,
-            )
-            faces += [(a, b, c), (a, c, d)]
-    return Garment("square", verts, np.array(faces), material="cotton")
-
-
 def test_a_body_segments_friction_holds_cloth_on_a_slope():
     """Cloth on a slab tilted 20 deg: it slides down with the slab's friction at 0, and stays
     with 4 (Bullet's contact friction is the cloth's times the body's)."""
     from sim.world import World
 
-    g = _square()
+    sheet, _ = held_sheet(n=9, size=0.2, z=0.04)
     pitch = np.radians(20.0)
-    g = dataclasses.replace(
-        g, vertices=g.vertices @ rot_axis((0.0, 1.0, 0.0), pitch).T
-    )  # lying on the tilted slab's top
+    tilt = rot_axis((0.0, 1.0, 0.0), pitch)
+    g = dataclasses.replace(sheet, vertices=sheet.vertices @ tilt.T)  # on the slab's top
     material = get_material("cotton")
     dt = stable_dt(g, material)
     slid = {}
