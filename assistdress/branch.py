@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from assistdress.folders import new_folder
 from assistdress.regress import COMPLETED
 from assistdress.scenario import Scenario, ScenarioError
 
@@ -342,9 +343,7 @@ def cmd_branch(args) -> int:
         raise ScenarioError(f"--jobs: expected a number >= 1, got {args.jobs}")
     base = load(args.base)
     tails = [load(t) for t in args.tails]
-    out = Path(
-        args.out or Path("runs") / "branch" / f"{base.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    )
+    out = Path(args.out) if args.out else new_folder(Path("runs") / "branch", base.name)
 
     def on_finish(tail: Tail, m: dict) -> None:
         print(f"  {tail.scenario.name}: {_row_text(m)}  ({tail.folder})", file=sys.stderr)

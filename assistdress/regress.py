@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from assistdress import blas_kernels
+from assistdress.folders import new_folder
 from assistdress.pool import Job, JobResult, execute, sigterm_as_interrupt
 from assistdress.scenario import ScenarioError
 
@@ -559,9 +560,7 @@ def run_suite(
         One outcome per case, in suite order.
     """
     stream = stream or sys.stderr
-    out = Path(
-        out_dir or Path("runs") / "regress" / f"{suite.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    )
+    out = Path(out_dir) if out_dir else new_folder(Path("runs") / "regress", suite.name)
     out.mkdir(parents=True, exist_ok=True)
     results_file = out / "results.jsonl"
     cases = list(suite.cases)

@@ -27,6 +27,7 @@ import numpy as np
 
 from assistdress import metrics as M
 from assistdress.build import build_context, build_models
+from assistdress.folders import new_folder
 from assistdress.scenario import Scenario
 from planners.action import action_class
 
@@ -129,7 +130,8 @@ def run_scenario(
 
     Args:
         sc: the scenario.
-        out_root: parent of the run folder (``<name>-<timestamp>``).
+        out_root: parent of the run folder (``<name>-<timestamp>``, numbered ``-2``, ``-3``
+            when a run of the same name started in the same second).
         gui: show PyBullet's GUI.
         video: override the scenario's ``[simulation].video``.
         quiet: no progress line.
@@ -142,9 +144,11 @@ def run_scenario(
         The folder, the metrics, and whether every action succeeded.
     """
     wall0 = time.perf_counter()
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    folder = Path(folder) if folder else Path(out_root) / f"{sc.name}-{stamp}"
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder:
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+    else:
+        folder = new_folder(out_root, sc.name)
     handler = logging.FileHandler(folder / "run.log", mode="w")
     handler.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(message)s"))
     log.addHandler(handler)

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from assistdress.folders import new_folder
 from assistdress.pool import Job, JobResult, execute, sigterm_as_interrupt
 from assistdress.regress import COMPLETED, append_jsonl, flatten
 from assistdress.variations import VariationError
@@ -334,7 +335,7 @@ def cmd_sweep(args) -> int:
 
     varies = [parse_vary(v) for v in args.vary]
     name = Path(args.scenario).stem
-    out = Path(args.out or Path("runs") / "sweep" / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = Path(args.out) if args.out else new_folder(Path("runs") / "sweep", name)
     n = math.prod(len(v) for _, v in varies)
     print(f"sweep {args.scenario}: {n} point(s) into {out}", file=sys.stderr)
     with sigterm_as_interrupt():  # a killed sweep stops its workers too

@@ -319,3 +319,21 @@ def test_importing_the_package_first_pins_the_blas_kernels_and_keeps_a_choice_ma
         del env["OPENBLAS_CORETYPE"]
         got = subprocess.run([sys.executable, "-c", late], env=env, capture_output=True, text=True)
         assert got.stdout.strip() == "auto" and "imported after numpy" in got.stderr
+
+
+def test_two_runs_started_in_the_same_second_keep_their_own_folders(tmp_path, monkeypatch):
+    from assistdress import folders
+
+    monkeypatch.setattr(folders.time, "strftime", lambda fmt: "20261224-101500")
+    sc = coarse_scenario()
+    first = run_scenario(sc, tmp_path, video=False, quiet=True, max_sim_s=0.05)
+    second = run_scenario(
+        dataclasses.replace(sc, seed=2), tmp_path, video=False, quiet=True, max_sim_s=0.05
+    )
+    assert first.folder != second.folder
+    assert [p.name for p in sorted(tmp_path.iterdir())] == [
+        f"{sc.name}-20261224-101500",
+        f"{sc.name}-20261224-101500-2",
+    ]
+    seeds = [json.loads((r.folder / "metrics.json").read_text())["seed"] for r in (first, second)]
+    assert seeds == [1, 2]
