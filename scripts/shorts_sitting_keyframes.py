@@ -80,6 +80,11 @@ HALF_STRAIGHT_LEG = dict(
 )
 STRAIGHTEN_S = 2.0  # from half-way down the tubes to straight legs
 DRAW_S = 1.0  # the waistband drawn from the knees to 0.25 m from the hips, 4 cm below them
+# From the draw on, the thighs are 10 deg apart, pressing out on the leg openings as the
+# waistband comes up them and the person stands (session 33: with the thighs together, seed
+# 2 lost the left leg as the person stood, its leg opening sliding off the thigh's outer
+# side; 10 deg apart it keeps both; 8 deg (arms not re-solved) as well, 9 and 15 deg not).
+APART_DEG = 10.0
 X, Z = WAIST
 
 
@@ -124,6 +129,7 @@ def stages():
     # rest: the motion to here does not depend on the keyframes that follow
     yield 5.75 + STRAIGHTEN_S, q, "the knees straightened, the waistband held round them", True
     hip = tree.fk(q)[tree.index("l_hip_flexion"), :3, 3]
+    q = joints(q, l_hip_abduction=APART_DEG, r_hip_abduction=APART_DEG)
     q = hands_to(q, hip[0] + 0.25, hip[2] - 0.04)
     t = 5.75 + STRAIGHTEN_S + DRAW_S
     yield t, q, "the waistband drawn along the thighs toward the hips", False
@@ -133,7 +139,7 @@ def stages():
     hold = dict(clavicle_elevation=38, clavicle_protraction=30, shoulder_flexion=-34,
                 shoulder_abduction=-13, shoulder_rotation=36, elbow=79, wrist_flexion=-15,
                 wrist_deviation=-9)  # fmt: skip
-    straight = dict(hip_flexion=0, hip_abduction=0, hip_rotation=0, knee=0, ankle_flexion=0)
+    straight = dict(hip_flexion=0, hip_abduction=APART_DEG, hip_rotation=0, knee=0, ankle_flexion=0)
     q = joints(q, pelvis_tx=feet[0] - 0.08, pelvis_tz=0.928, spine_flexion=0,
                **side("l", **straight, **hold), **side("r", **straight, **hold))  # fmt: skip
     yield t + 4.0, q, "standing, the hands at the waist", False
