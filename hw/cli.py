@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -146,10 +147,17 @@ def _finish(report, args: argparse.Namespace, mode: str) -> int:
     from hw.report import format_table, write_report
 
     print(format_table(report))
-    out = args.out or str(Path("runs") / f"hw-{mode}-{time.strftime('%Y%m%d-%H%M%S')}")
+    out = args.out or _new_report_folder(mode)
     paths = write_report(report, out, extra={"mode": mode, "trajectory": args.trajectory})
     print(f"wrote {paths['json']} and {paths['plot']}")
     return EXIT_COMPLETED if report.completed else EXIT_STOPPED
+
+
+def _new_report_folder(mode: str, parent: str = "runs") -> str:
+    """A new ``runs/hw-<mode>-<time>-<random>`` folder: two plays started in the same second
+    get one each (``mkdtemp`` picks a name no one holds)."""
+    Path(parent).mkdir(parents=True, exist_ok=True)
+    return tempfile.mkdtemp(prefix=f"hw-{mode}-{time.strftime('%Y%m%d-%H%M%S')}-", dir=parent)
 
 
 def _refuse(message: str) -> int:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 
 import pytest
 
@@ -118,3 +119,13 @@ def test_importing_hw_loads_no_vendor_sdk():
     code = f"import hw, hw.drivers, hw.cli, sys; print([m for m in {sdks} if m in sys.modules])"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert out.stdout.strip() == "[]", out.stderr
+
+
+def test_reports_started_in_the_same_second_get_folders_of_their_own(tmp_path, monkeypatch):
+    from hw import cli
+
+    monkeypatch.setattr(cli.time, "strftime", lambda fmt: "20261224-101500")
+    made = {cli._new_report_folder("dry-run", str(tmp_path / "runs")) for _ in range(3)}
+    assert len(made) == 3
+    stamp = "hw-dry-run-20261224-101500-"
+    assert all(os.path.isdir(p) and os.path.basename(p).startswith(stamp) for p in made)
