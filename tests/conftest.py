@@ -27,3 +27,13 @@ def wait_for_log():
         return logs
 
     return wait
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist (``-n auto --dist loadgroup``, pyproject.toml) each test module
+    runs whole on one worker, so that a module's coarse run (a module-scoped fixture, up to
+    4 minutes) is simulated once, not once per worker; and every test marked ``serial``
+    (fixed ur_rtde ports) runs on one worker, one after another."""
+    for item in items:
+        group = "serial" if item.get_closest_marker("serial") else item.nodeid.split("::")[0]
+        item.add_marker(pytest.mark.xdist_group(group))
