@@ -30,6 +30,7 @@ from assistdress.build import build_context, build_models
 from assistdress.folders import new_folder
 from assistdress.scenario import Scenario
 from planners.action import action_class
+from planners.follow import step_followers
 
 log = logging.getLogger("assistdress")
 
@@ -276,6 +277,8 @@ def _run(sc, folder, gui, video, quiet, max_sim_s, wall0, branching=None, handle
                 for a in ctx.actors.values():
                     a.target = None
                 done = action.update(ctx)
+                if ctx.followers:  # a helper's hands between its own actions
+                    step_followers(ctx)
                 timing["control_s"] += time.perf_counter() - t
                 _advance(ctx, world, substeps, timing)
                 step_i += 1

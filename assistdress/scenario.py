@@ -30,7 +30,12 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "feature": ((str, list), True, None),
         "max_distance_m": ((int, float), False, 0.12),
     },
-    "release": {"actor": (str, False, "human"), "effector": ((str, list), True, None)},
+    "release": {
+        "actor": (str, False, "human"),
+        "effector": ((str, list), True, None),
+        # a helper's hand then lifts off and draws back this far (planners.follow)
+        "retreat_m": ((int, float), False, 0.0),
+    },
     "track": {
         "duration_s": ((int, float), True, None),
         "actors": (list, False, None),
@@ -64,6 +69,8 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         "duration_s": ((int, float), False, 2.0),
         "from_nearest": (bool, False, False),
         "end_ahead_s": ((int, float), False, 0.0),
+        # a helper's hand then keeps to the last node as the person moves, until released
+        "follow": (bool, False, False),
     },
     "reach": {
         "actor": (str, False, "human"),
@@ -398,6 +405,28 @@ def _action(data: Any, i: int, file: str) -> ActionSpec:
     return ActionSpec(kind, tuple(params), i)
 
 
+def _check_helper_only(actions, assistant_kind: str, file: str) -> None:
+    """A Drag's ``follow`` and a Release's ``retreat_m`` are a helper's hand behaviours
+    (``planners.follow``): the person's hands track their reference motion, and a robot
+    moves on planned paths under its tool-speed cap and the person's keep-out."""
+    for a in actions:
+        for key, off in (("follow", False), ("retreat_m", 0.0)):
+            v = a.get(key)
+            if v is None or v == off:
+                continue
+            if key == "retreat_m" and not 0.0 < v <= 1.0:
+                raise ScenarioError(
+                    f"{file}: actions[{a.index}].retreat_m: expected a distance within "
+                    f"0..1 m, got {v!r}"
+                )
+            if a.get("actor") != "assistant" or assistant_kind != "human":
+                raise ScenarioError(
+                    f"{file}: actions[{a.index}].{key}: expected only on a helper's action "
+                    f"(actor = 'assistant' with [assistant] kind = 'human'), got actor "
+                    f"{a.get('actor')!r} with an assistant of kind {assistant_kind!r}"
+                )
+
+
 def _check_effector_lists(t: _Table, params: dict) -> None:
     """An action of several effectors (Align, Grip, Release) names them once each, and one
     feature (and 'inside' region) per effector."""
@@ -564,6 +593,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
     actions = tuple(_action(d, i, file) for i, d in enumerate(actions_raw))
     if not actions:
         raise ScenarioError(f"{file}: no [[actions]]: a scenario needs an action queue")
+    _check_helper_only(actions, akind, file)
     top.done()
     return Scenario(
         name=name,

@@ -129,6 +129,8 @@ class DressingContext:
         rng: the run's seeded random generator (RRT, shortcutting).
         grips: live grips by ``(actor, effector)``.
         fields: cached per-feature data (geodesic fields) that actions share.
+        followers: what a helper's hands do between its own actions, by
+            ``(actor, effector)`` (``planners.follow``: keep hold on the person, withdraw).
     """
 
     world: Any
@@ -139,6 +141,7 @@ class DressingContext:
     time: float = 0.0
     grips: dict[tuple[str, str], Any] = field(default_factory=dict)
     fields: dict[str, Any] = field(default_factory=dict)
+    followers: dict[tuple[str, str], Any] = field(default_factory=dict)
     # A robot's plans keep clear of the other actors' reference poses this far ahead (s).
     robot_lookahead_s: float = 0.0
 

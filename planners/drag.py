@@ -127,7 +127,26 @@ def _robot_keyframe(a, active, eff, node, holds, obstacles, may_stop_short=False
 
 
 class Drag(FollowPath):
-    """``Drag(effector, {B_i})``."""
+    """``Drag(effector, {B_i})``; a helper's with ``follow`` then keeps hold on the person
+    (:class:`planners.follow.HoldOn` at the last node) until it releases."""
+
+    def start(self, ctx) -> None:
+        ctx.followers.pop((self.param("actor"), self.param("effector")), None)  # moves anew
+        super().start(ctx)
+
+    def update(self, ctx) -> bool:
+        done = super().update(ctx)
+        if done and self.param("follow") and self.record.status == "done":
+            from planners.follow import HoldOn
+
+            key = (self.param("actor"), self.param("effector"))
+            ctx.followers[key] = HoldOn(
+                *key,
+                log=self.record.details,
+                body=self.param("along")[-1],
+                offset_m=float(self.param("offset_m")),
+            )
+        return done
 
     def plan(self, ctx):
         a = ctx.actor(self.param("actor"))

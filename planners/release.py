@@ -7,7 +7,12 @@ from planners.action import Action, param_names
 
 class Release(Action):
     """``Release(effector)``: remove the grip's anchors; the cloth falls free. With a list
-    of effectors all let go in the same control step (none if one of them holds nothing)."""
+    of effectors all let go in the same control step (none if one of them holds nothing).
+
+    A helper's hand that kept hold on the person (Drag ``follow``) stops following; with
+    ``retreat_m`` it then lifts off and draws back that far while the queue goes on
+    (:class:`planners.follow.Withdraw`).
+    """
 
     def update(self, ctx) -> bool:
         keys = [(self.param("actor"), e) for e in param_names(self.param("effector"))]
@@ -18,6 +23,16 @@ class Release(Action):
         for grip in grips:
             ctx.cloth.release(grip)
         self.record.details = {"vertices": int(sum(len(g.vertices) for g in grips))}
+        retreat = float(self.param("retreat_m") or 0.0)
+        for key in keys:
+            ctx.followers.pop(key, None)
+            if retreat > 0.0:
+                from planners.follow import Withdraw, withdraw_path
+
+                helper = ctx.actor(key[0])
+                hand = helper.effector_position(key[1])
+                path = withdraw_path(helper, ctx.actor("human"), hand, retreat)
+                ctx.followers[key] = Withdraw(*key, log=self.record.details, waypoints=path)
         yielding = [g for g in grips if g.yields]
         if yielding:  # how far the cloth slid through the hand, and the hardest pull
             self.record.details.update(

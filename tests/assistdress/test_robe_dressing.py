@@ -55,4 +55,9 @@ def test_each_hand_gets_into_its_sleeve_and_the_collar_ends_behind_the_neck(coar
 
 
 def test_the_helper_stays_clear_of_the_head(coarse_run):
-    assert coarse_run.metrics["assistant"]["closest_to_head_m"] > 0.04
+    a = coarse_run.metrics["assistant"]
+    assert a["closest_to_head_m"] > 0.04
+    # Its whole collision surface, not only the grip point: the hands keep hold on the
+    # shoulder as the person moves and draw back once they let go (planners.follow); held
+    # still where they let go, they were 11.3 cm inside the neck at this resolution.
+    assert a["head_clearance_m"] > 0.02

@@ -1000,3 +1000,45 @@ def test_body_friction_reaches_the_simulator():
         assert body.friction(tree.body_link("torso")) == 3.0
         assert body.friction(tree.body_link("r_clavicle")) == 1.5
         assert body.friction(tree.body_link("l_clavicle")) == 0.5  # PyBullet's default
+
+
+HELPER = """
+[assistant]
+kind = "human"
+position = [-0.75, 0.0, 0.0]
+
+[[actions]]
+type = "drag"
+actor = "assistant"
+effector = "l_hand"
+along = ["l_forearm", "l_upperarm"]
+follow = true
+
+[[actions]]
+type = "release"
+actor = "assistant"
+effector = "l_hand"
+retreat_m = 0.2
+"""
+
+
+def test_holding_on_and_withdrawing_are_a_helpers_alone():
+    sc = parse(MINIMAL + HELPER)
+    assert sc.actions[1].get("follow") is True and sc.actions[2].get("retreat_m") == 0.2
+    # the person's own drag does not follow: its hands track their reference motion
+    msg = error_of(
+        MINIMAL
+        + HELPER.replace(
+            'actor = "assistant"\neffector = "l_hand"\nalong',
+            'actor = "human"\neffector = "r_hand"\nalong',
+        )
+    )
+    assert f"{FILE}: actions[1].follow: expected only on a helper's action" in msg
+    assert "got actor 'human'" in msg
+    # a robot moves on planned paths (tool-speed cap, the person's keep-out)
+    robot = HELPER.replace('kind = "human"', 'kind = "robot"\nrobot = "ur5e"')
+    assert "with an assistant of kind 'robot'" in error_of(MINIMAL + robot)
+    far = HELPER.replace("retreat_m = 0.2", "retreat_m = 3")
+    assert "actions[2].retreat_m: expected a distance within 0..1 m, got 3" in error_of(
+        MINIMAL + far
+    )
