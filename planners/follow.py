@@ -3,8 +3,9 @@
 A helper is a kinematic character with no reference motion of its own, so between its
 actions it would stand still: a hand that has pulled a sleeve up to the person's shoulder
 (Drag) stays where the shoulder was while the person moves on, and the person's head and
-neck then move into it (measured on the shipped robe-assisted run at 2124 triangles: the
-helper's hands 11.4 cm inside the person's neck while holding and after letting go).
+neck then move into it (measured on the robe-assisted run at 2124 triangles before this
+module: 5 cm inside while holding, 9 cm after letting go, and 11.4 cm once the helper
+leaned into its other Drag with the free hand still by the head).
 Two behaviours fill those gaps, each a :class:`Follower` in ``ctx.followers``:
 
 - :class:`HoldOn` (a helper's Drag with ``follow``): the hand keeps to the Drag's last
