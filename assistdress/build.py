@@ -577,6 +577,15 @@ def _check_actions(sc: Scenario, m: Models) -> None:
                     f"{where}.through",
                     "needs 'inside': the tube the effector goes into or out of",
                 )
+        centre = act.get("centre_within", 0.0)
+        if centre < 0:
+            raise _err(sc, f"{where}.centre_within", f"expected a number >= 0, got {centre!r}")
+        if centre > 0 and act.get("side") is None and act.get("inside") is None:
+            raise _err(
+                sc,
+                f"{where}.centre_within",
+                "needs 'side' or 'inside': which way through the opening is its middle",
+            )
         if act.get("outward") and act.get("side") is None:
             raise _err(
                 sc,

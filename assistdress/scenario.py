@@ -57,6 +57,8 @@ ACTION_KEYS: dict[str, dict[str, tuple]] = {
         # the tube; "out": its parent joint; "auto": from its path, as the tube lies)
         "through": (str, False, "auto"),
         "outward": (bool, False, False),
+        # near the opening (this many of its radii), aim through its middle (needs side or inside)
+        "centre_within": ((int, float), False, 0.0),
         "time_limit_s": ((int, float), False, 6.0),
         "step_size_m": ((int, float), False, 0.01),
         "feedback": (bool, False, True),

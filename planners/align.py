@@ -22,6 +22,13 @@ Every control step:
    counts only while the effector moves out of the ``side`` region: along the loop's
    normal that points away from that region's centroid.
 
+With ``centre_within = k`` (k > 0), once the effector is within k times the opening's mean
+radius of its centroid, ``d`` points at the opening's middle instead: at a point one radius
+past the centroid along the loop's normal, the way through (away from ``side``, or toward
+the ``inside`` tube). The cube map leads the effector to the rim, where every rim pixel is
+equally near; on a coarse mesh the averaged rim direction can still carry it through the
+loop's polygon at its edge, beside the tube (measured, docs/resolution.md).
+
 With ``feedback = false`` (the paper's ablation) ``d`` points straight at the feature's
 centroid. A time limit ends a failed alignment with a recorded failure.
 """
@@ -158,6 +165,7 @@ class Align(Action):
             self.spine = spine_joints(tree)
             weights[tree.indices(self.spine)] = 20.0
         self.outward = bool(self.param("outward", False))
+        self.centre_within = float(self.param("centre_within", 0.0))
         self.side_ids = np.flatnonzero(ctx.garment.region(side)) if side else None
         self.q_ref = self.actor.q.copy()
         self.ik = CollisionFreeIK(tree, self.actor.pairs, base=self.actor.base, weights=weights)
@@ -230,9 +238,29 @@ class Align(Action):
             return straight, float("nan")
         images = self.cube.render(p, cloth, ctx.garment.faces, hand.field.inner, hand.field.outer)
         d, dist = goal_direction(images, self.tie_m)
+        middle = self._middle(hand, p, cloth)
+        if middle is not None:
+            return middle, dist
         if d is None:
             return straight, float("nan")
         return d, dist
+
+    def _middle(self, hand: _Hand, p: np.ndarray, cloth: np.ndarray) -> np.ndarray | None:
+        """With ``centre_within``: the direction through the opening's middle once the
+        effector is that near its centroid (in mean radii), else None."""
+        if self.centre_within <= 0:
+            return None
+        loop = cloth[hand.feature.vertices]
+        centroid = loop.mean(axis=0)
+        radius = float(np.linalg.norm(loop - centroid, axis=1).mean())
+        if np.linalg.norm(p - centroid) > self.centre_within * radius:
+            return None
+        if self.side_ids is not None:
+            normal = outward_normal(loop, cloth[self.side_ids])
+        else:  # toward the tube behind the opening (checked: one of the two is given)
+            normal = -outward_normal(loop, cloth[np.unique(hand.inside_faces)])
+        way = centroid + radius * normal - p
+        return way / max(float(np.linalg.norm(way)), 1e-9)
 
     def update(self, ctx) -> bool:
         from planners.ik import PositionTarget, orientation_goal

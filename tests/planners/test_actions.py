@@ -685,6 +685,34 @@ def test_an_align_told_the_way_through_tests_the_hand_or_the_wrist_whatever_its_
     assert not told_out._inside(arm, hand, wrist, g.vertices, prev=hand)
 
 
+def test_an_align_near_its_opening_aims_through_the_middle_of_it():
+    from planners.align import Align, _Hand
+    from planners.geometry import tube_faces
+    from sim.garments import sleeve
+
+    g = sleeve(radius=0.08, length=0.5, target_triangles=300)  # along +x from the origin
+    loop = g.vertices[g.features["left_armhole"].vertices]
+    c = loop.mean(axis=0)
+    r = float(np.linalg.norm(loop - c, axis=1).mean())
+    arm = _Hand(None, g.feature("left_armhole"), None, tube_faces(g.faces, g.region("left_sleeve")))
+    spec = dict(effector="l_hand", feature="left_armhole", inside="left_sleeve")
+    align = Align(_spec("align", centre_within=1.0, **spec))
+    align.centre_within, align.side_ids = 1.0, None  # as start() sets them
+    # A hand at the rim, just outside the opening: it is sent through the middle, into
+    # the tube (+x), not along the rim.
+    at_rim = c + np.array([-0.03, 0.0, 0.9 * r])
+    d = align._middle(arm, at_rim, g.vertices)
+    goal = c + np.array([r, 0.0, 0.0])
+    assert np.allclose(d, (goal - at_rim) / np.linalg.norm(goal - at_rim))
+    assert d[0] > 0 and d[2] < 0  # in, and toward the axis
+    # Farther than one radius away the feedback steers (no override) ...
+    assert align._middle(arm, c + np.array([-1.5 * r, 0.0, 0.0]), g.vertices) is None
+    # ... and without the option it never overrides.
+    plain = Align(_spec("align", **spec))
+    plain.centre_within, plain.side_ids = 0.0, None
+    assert plain._middle(arm, at_rim, g.vertices) is None
+
+
 def test_an_outward_align_counts_a_crossing_only_going_out_of_the_side_region():
     from planners.align import Align, _Hand
     from sim.garments import make_garment
