@@ -652,7 +652,9 @@ def test_a_garment_turns_by_roll_then_pitch_then_yaw_about_the_feet():
 def test_an_align_aiming_at_its_openings_middle_needs_a_way_through():
     align = '[[actions]]\ntype = "align"\neffector = "l_hand"\nfeature = "left_armhole"\n'
     text = MINIMAL + "\n" + align + "centre_within = 1.0\n"
-    assert_names(error_of(text, build), "actions[1] (align).centre_within", "needs 'side' or 'inside'")
+    assert_names(
+        error_of(text, build), "actions[1] (align).centre_within", "needs 'side' or 'inside'"
+    )
     build(text.replace("centre_within = 1.0", 'centre_within = 1.0\nside = "torso"'))
     build(text.replace("centre_within = 1.0", 'centre_within = 1.0\ninside = "left_sleeve"'))
     negative = text.replace("centre_within = 1.0", 'centre_within = -1\nside = "torso"')
