@@ -23,11 +23,13 @@ Every control step:
    normal that points away from that region's centroid.
 
 With ``centre_within = k`` (k > 0), once the effector is within k times the opening's mean
-radius of its centroid, ``d`` points at the opening's middle instead: at a point one radius
-past the centroid along the loop's normal, the way through (away from ``side``, or toward
-the ``inside`` tube). The cube map leads the effector to the rim, where every rim pixel is
-equally near; on a coarse mesh the averaged rim direction can still carry it through the
-loop's polygon at its edge, beside the tube (measured, docs/resolution.md).
+radius of its centroid and heading for the rim (off the loop's axis by more than
+``RIM_SHARE`` of that radius), ``d`` points at the opening's middle instead: at a point one
+radius past the centroid along the loop's normal, the way through (away from ``side``, or
+toward the ``inside`` tube). The cube map leads the effector to the rim, where every rim
+pixel is equally near; on a coarse mesh the averaged rim direction can still carry it
+through the loop's polygon at its edge, beside the tube (measured, docs/resolution.md). An
+effector already near the axis is left to the feedback.
 
 With ``feedback = false`` (the paper's ablation) ``d`` points straight at the feature's
 centroid. A time limit ends a failed alignment with a recorded failure.
@@ -43,6 +45,12 @@ import numpy as np
 from planners.action import Action, ActionFailed, param_names
 from planners.geometry import outward_normal, segment_crosses_loop, surrounded, tube_faces
 from planners.limbs import limb_joints, spine_joints
+
+# ``centre_within`` steers to the middle only an effector this far off the opening's axis
+# (a share of its mean radius). At 2124 triangles the robe's left hand, within one radius of
+# its armhole, was at most 0.62 radii off the axis and went into the sleeve; at 1088 it
+# drifted out to 0.78 and crossed at the rim (docs/resolution.md).
+RIM_SHARE = 0.7
 
 
 def geodesic_field(ctx, feature: str, side: str | None, layer: str = "inner"):
@@ -106,6 +114,7 @@ class _Hand:
     inside_faces: np.ndarray | None
     prev_p: np.ndarray | None = None
     false_crossings: int = 0
+    centred_steps: int = 0  # control steps steered through the middle (centre_within)
     crossed_at: float | None = None
 
 
@@ -240,6 +249,7 @@ class Align(Action):
         d, dist = goal_direction(images, self.tie_m)
         middle = self._middle(hand, p, cloth)
         if middle is not None:
+            hand.centred_steps += 1
             return middle, dist
         if d is None:
             return straight, float("nan")
@@ -253,12 +263,15 @@ class Align(Action):
         loop = cloth[hand.feature.vertices]
         centroid = loop.mean(axis=0)
         radius = float(np.linalg.norm(loop - centroid, axis=1).mean())
-        if np.linalg.norm(p - centroid) > self.centre_within * radius:
+        off = p - centroid
+        if np.linalg.norm(off) > self.centre_within * radius:
             return None
         if self.side_ids is not None:
             normal = outward_normal(loop, cloth[self.side_ids])
         else:  # toward the tube behind the opening (checked: one of the two is given)
             normal = -outward_normal(loop, cloth[np.unique(hand.inside_faces)])
+        if np.linalg.norm(off - (off @ normal) * normal) <= RIM_SHARE * radius:
+            return None
         way = centroid + radius * normal - p
         return way / max(float(np.linalg.norm(way)), 1e-9)
 
@@ -335,6 +348,7 @@ class Align(Action):
         out = {
             "control_steps": self.timing["steps"],
             "crossings_outside": sum(h.false_crossings for h in self.hands),
+            "centred_steps": sum(h.centred_steps for h in self.hands),
             "feedback_ms_per_step": round(self.timing["feedback_ms"] / n, 3),
             "ik_ms_per_step": round(self.timing["ik_ms"] / n, 3),
         }

@@ -705,8 +705,10 @@ def test_an_align_near_its_opening_aims_through_the_middle_of_it():
     goal = c + np.array([r, 0.0, 0.0])
     assert np.allclose(d, (goal - at_rim) / np.linalg.norm(goal - at_rim))
     assert d[0] > 0 and d[2] < 0  # in, and toward the axis
-    # Farther than one radius away the feedback steers (no override) ...
+    # Farther than one radius away the feedback steers (no override), and so it does
+    # for a hand near the opening's axis ...
     assert align._middle(arm, c + np.array([-1.5 * r, 0.0, 0.0]), g.vertices) is None
+    assert align._middle(arm, c + np.array([-0.03, 0.0, 0.5 * r]), g.vertices) is None
     # ... and without the option it never overrides.
     plain = Align(_spec("align", **spec))
     plain.centre_within, plain.side_ids = 0.0, None
