@@ -2,15 +2,19 @@
 its end at 500 triangles.
 
 The queue and its settings (the armhole generator, terry friction, slip grips) are tuned
-for the shipped 2k robe, which they dress (both arms 83% in: the `full` regression
-suite's baseline, `baselines/full/robe-assisted.json`). A 500-triangle robe is too coarse
-for them to keep the arms in the sleeves to the end (both hands go in, then the sleeves
-slide off), so this test checks what the coarse run must reach: every action succeeds,
-each hand gets into its sleeve during the run, the collar ends behind the neck, no cloth
-is left inside the body and the helper stays clear of the head.
+for the shipped 2k robe, which they dress (both arms in: the `full` regression suite's
+baseline, `baselines/full/robe-assisted.json`). On a 500-triangle robe the left hand
+does not get into its sleeve through the armhole within the Align's 4 s (its crossings
+of the armhole's plane are beside the sleeve, which `inside` refuses; before session 36
+the Align counted one and the run went on as if it had), and the right arm ends dressed.
+So this test checks what the coarse run must reach: every other action succeeds, each
+hand gets into its sleeve during the run, the right arm ends dressed, the collar ends
+behind the neck, no cloth is left inside the body and the helper stays clear of the head.
 """
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
@@ -27,10 +31,16 @@ def coarse_run(tmp_path_factory):
     return run_shipped_coarse("robe-assisted", TRIANGLES, folder)
 
 
-def test_every_action_of_the_queue_succeeds(coarse_run):
+def test_every_action_but_the_left_align_succeeds_and_the_right_arm_ends_dressed(coarse_run):
     m = coarse_run.metrics
     assert m["status"] == "ok", m["reason"]
-    assert m["actions"] == 14 and m["actions_failed"] == 0
+    assert m["actions"] == 14 and m["actions_failed"] == 1
+    records = json.loads((coarse_run.folder / "actions.json").read_text())
+    failed = [r for r in records if r["status"] != "done"]
+    assert [(r["index"], r["type"]) for r in failed] == [(3, "align")]
+    assert "time limit" in failed[0]["reason"]
+    assert failed[0]["details"]["crossings_outside"] > 0  # it refused crossings beside the sleeve
+    assert m["limbs"]["right_arm"]["dressed"], m["limbs"]["right_arm"]
 
 
 def test_each_hand_gets_into_its_sleeve_and_the_collar_ends_behind_the_neck(coarse_run):
