@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from planners.limbs import densify, holding_still, plan_through, reaching_joints
+from planners.limbs import densify, holding_still, plan_through, reaching_joints, torso_position
 from planners.traversal import FollowPath, solve_keyframe
 
 
@@ -23,7 +23,7 @@ def path_nodes(actor, bodies, offset: float, q: np.ndarray | None = None) -> lis
     the actor's current pose by default)."""
     tree = actor.tree
     T = actor.fk(q)
-    torso = T[tree.body_link("torso"), :3, 3] if "torso" in tree.bodies else T[0, :3, 3]
+    torso = torso_position(tree, T)
     nodes = []
     for body in bodies:
         first = min(i for i, b in enumerate(tree.bodies) if b == body)

@@ -121,19 +121,15 @@ class Withdraw(Follower):
 def withdraw_path(helper, person, hand: np.ndarray, distance: float) -> list[np.ndarray]:
     """From ``hand``: :data:`WITHDRAW_LIFT_M` up, then ``distance`` back (horizontally from
     the person's torso toward the helper's) and :data:`WITHDRAW_DROP_M` down."""
-    back = _torso(helper) - _torso(person)
+    from planners.limbs import torso_position
+
+    back = torso_position(helper.tree, helper.fk()) - torso_position(person.tree, person.fk())
     back[2] = 0.0
     n = float(np.linalg.norm(back))
     back = back / n if n > 1e-9 else np.array([-1.0, 0.0, 0.0])
     up = np.array([0.0, 0.0, 1.0])
     lifted = hand + WITHDRAW_LIFT_M * up
     return [lifted, lifted + distance * back - (WITHDRAW_LIFT_M + WITHDRAW_DROP_M) * up]
-
-
-def _torso(actor) -> np.ndarray:
-    T = actor.fk()
-    tree = actor.tree
-    return T[tree.body_link("torso") if "torso" in tree.bodies else 0, :3, 3].copy()
 
 
 def step_followers(ctx) -> None:

@@ -36,6 +36,12 @@ def limb_joints(tree, effector: str, with_clavicle: bool = True) -> list[str]:
     return [n for n in names if n.startswith(side) and any(p in n for p in parts)]
 
 
+def torso_position(tree, T: np.ndarray) -> np.ndarray:
+    """The torso link's origin in the forward kinematics ``T`` (the root link's for a tree
+    without a torso: a robot)."""
+    return T[tree.body_link("torso") if "torso" in tree.bodies else 0, :3, 3].copy()
+
+
 def spine_joints(tree) -> list[str]:
     return [n for n in SPINE if n in tree.joint_names]
 
