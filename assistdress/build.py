@@ -698,6 +698,7 @@ def build_context(sc: Scenario, models: Models, world, control_dt: float) -> Dre
         models.material,
         GripYield(force_factor=sc.sim.grip_slip_weights),
         grip_contact=sc.sim.grip_contact,
+        self_collision=sc.sim.self_collision,
     )
     for name in sc.garment.pinned:
         cloth.grip(models.garment.feature(name).vertices, None)

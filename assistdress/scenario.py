@@ -286,6 +286,8 @@ class SimSpec:
     body_velocity: bool = False
     # Bending springs scaled by triangles / this (None: as the material gives them).
     bending_reference_triangles: int | None = None
+    # Cloth-cloth contact within the garment (PyBullet's experimental self-collision).
+    self_collision: bool = False
 
 
 @dataclass(frozen=True)
@@ -588,6 +590,7 @@ def parse_scenario(text: str, path: Path | str = "<scenario>") -> Scenario:
         grip_contact=s.get("grip_contact", bool, True),
         body_velocity=s.get("body_velocity", bool, False),
         bending_reference_triangles=bend_ref,
+        self_collision=s.get("self_collision", bool, False),
     )
     s.done()
 

@@ -480,11 +480,14 @@ class World:
         material: Material,
         grip_yield: GripYield | None = None,
         grip_contact: bool = True,
+        self_collision: bool = False,
     ) -> Cloth:
         """Load ``garment`` (already placed in the world) as a mass-spring soft body.
 
         ``grip_yield``: how its grips let cloth slip (default :class:`GripYield`);
-        ``grip_contact``: whether a link that grips the cloth still touches it.
+        ``grip_contact``: whether a link that grips the cloth still touches it;
+        ``self_collision``: whether the cloth collides with itself (PyBullet's experimental
+        cloth-cloth contact, upstream issue #3005: layers can still pass through).
         """
         if self.cloth is not None:
             raise ValueError("this world already holds a garment")
@@ -504,7 +507,7 @@ class World:
             springBendingStiffness=material.bending_stiffness,
             frictionCoeff=material.friction,
             collisionMargin=material.collision_margin,
-            useSelfCollision=0,
+            useSelfCollision=int(self_collision),
             useFaceContact=1,
             physicsClientId=self.client,
         )

@@ -447,6 +447,14 @@ def test_grip_contact_is_a_switch():
     assert_names(msg, "[simulation].grip_contact")
 
 
+def test_self_collision_is_a_switch():
+    assert parse(MINIMAL).sim.self_collision is False  # PyBullet's cloth passes through itself
+    on = parse(replace("[motion]", "[simulation]\nself_collision = true\n[motion]"))
+    assert on.sim.self_collision is True
+    msg = error_of(replace("[motion]", '[simulation]\nself_collision = "yes"\n[motion]'))
+    assert_names(msg, "[simulation].self_collision")
+
+
 def test_robot_tools():
     robot = "[assistant]\nkind = 'robot'\nrobot = 'ur5e'\nposition = [-0.8, 0, 0.8]\n"
     text = replace("[motion]", robot + "tool = 'mop'\n[motion]")

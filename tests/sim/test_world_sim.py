@@ -507,3 +507,50 @@ def test_a_body_segments_friction_holds_cloth_on_a_slope():
             slid[friction] = float(np.abs(cloth.positions()[:, 0] - g.vertices[:, 0]).mean())
     assert slid[0.0] > 0.05  # slides several cm down the slope in 0.6 s
     assert slid[4.0] < 0.2 * slid[0.0]
+
+
+def _folded_strip(length=0.3, radius=0.03, width=0.24):
+    """A strip of cloth folded in a U on the floor: a bottom layer at 2 cm, a fold, and a
+    top layer 2 * ``radius`` above it; returns the garment and the two layers' vertices
+    (each away from the fold)."""
+    nu, nv = 40, 8
+    arc = np.pi * radius
+    us = np.linspace(0.0, 2 * length + arc, nu + 1)
+    vs = np.linspace(-width / 2, width / 2, nv + 1)
+
+    def xz(u):
+        if u <= length:
+            return u, 0.02
+        if u <= length + arc:
+            a = (u - length) / radius
+            return length + radius * np.sin(a), 0.02 + radius * (1 - np.cos(a))
+        return length - (u - length - arc), 0.02 + 2 * radius
+
+    verts = np.array([[xz(u)[0], v, xz(u)[1]] for u in us for v in vs])
+    faces = []
+    for i in range(nu):
+        for j in range(nv):
+            a = i * (nv + 1) + j
+            faces += [(a, a + 1, a + nv + 2), (a, a + nv + 2, a + nv + 1)]
+    row = np.repeat(us, nv + 1)
+    bottom = np.flatnonzero(row < 0.7 * length)
+    top = np.flatnonzero(row > 1.3 * length + arc)
+    return Garment("fold", verts, np.array(faces), {}, {}, "cotton"), bottom, top
+
+
+@pytest.mark.parametrize("self_collision", [False, True])
+def test_self_collision_keeps_a_folded_cloths_layers_apart(self_collision):
+    from sim.world import World
+
+    strip, bottom, top = _folded_strip()
+    with World(time_step=1 / 480) as w:
+        w.add_floor()
+        cloth = w.add_cloth(strip, get_material("cotton"), self_collision=self_collision)
+        for _ in range(480):  # 1 s: the top layer falls 6 cm onto the bottom one
+            w.step()
+        z = cloth.positions()[:, 2]
+    gap = np.median(z[top]) - np.median(z[bottom])
+    if self_collision:
+        assert gap > 0.008, gap  # resting on the bottom layer (measured 12 mm)
+    else:
+        assert abs(gap) < 0.003, gap  # fallen through it to the floor
