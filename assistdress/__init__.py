@@ -13,13 +13,15 @@ or numpy first runs on the CPU's own kernels, and its runs are not comparable wi
 command's); :func:`blas_kernels` says what is in force.
 
 For the same reason it keeps numpy's own vectorised loops (exp, sin, ... on arrays) to
-their AVX2 versions (``NPY_DISABLE_CPU_FEATURES``, unless already set): numpy picks
-AVX-512 loops where the CPU has them, and those round differently too. Why this pin
+their AVX2 versions on AVX-512 machines (``NPY_DISABLE_CPU_FEATURES``, unless already set,
+whether or not ``OPENBLAS_CORETYPE`` was): numpy picks AVX-512 loops where the CPU has
+them, and those round differently too. Why this pin
 exists: the 300-triangle robe's full queue (a chaotic case of the fast suite), recorded on
 an earlier machine here (the AVX-512 Xeon of session 7's notes), ended with the right arm
 54% in there and 0% on an AVX2-only EPYC, with the OpenBLAS pin on both, at the same
-commit. That numpy's loops were the difference is likely but unchecked (no AVX-512
-machine was at hand to run it on).
+commit. That numpy's loops were the difference was confirmed in session 38 on an AVX-512
+EPYC, whose environment presets ``OPENBLAS_CORETYPE`` (which then skipped numpy's pin):
+with the numpy pin the case matched its baseline (docs/regress.md).
 """
 
 from __future__ import annotations
@@ -31,8 +33,15 @@ import warnings
 
 
 def _pin_blas_kernels() -> None:
-    if "OPENBLAS_CORETYPE" in os.environ:
-        return
+    """Pin OpenBLAS and numpy's loops to AVX2, each unless its own variable is set.
+
+    The two are independent: a machine whose environment already sets
+    ``OPENBLAS_CORETYPE`` (this project's development machines set it to Haswell) still
+    gets numpy's AVX-512 loops unless ``NPY_DISABLE_CPU_FEATURES`` is set as well; until
+    session 38 a preset ``OPENBLAS_CORETYPE`` skipped both, and the fast suite's
+    300-triangle robe then ended differently on an AVX-512 EPYC (right arm 12% in, not
+    79%) and matched its baseline with the numpy pin.
+    """
     if platform.machine().lower() not in ("x86_64", "amd64"):
         return
     try:
@@ -40,19 +49,27 @@ def _pin_blas_kernels() -> None:
             flags = next((line for line in f if line.startswith("flags")), "").split()
     except OSError:
         return
-    if "avx2" in flags and "fma" in flags:
-        if "numpy" in sys.modules:
-            warnings.warn(
-                "assistdress was imported after numpy: OpenBLAS has already chosen its "
-                "kernels for this CPU, so runs in this process may differ from the "
-                "assistdress command's (import assistdress first, or set "
-                "OPENBLAS_CORETYPE=Haswell before starting Python)",
-                RuntimeWarning,
-                stacklevel=3,
-            )
-            return
-        os.environ["OPENBLAS_CORETYPE"] = "Haswell"
-        os.environ.setdefault("NPY_DISABLE_CPU_FEATURES", _numpy_avx512_features())
+    if not ("avx2" in flags and "fma" in flags):
+        return
+    wanted = {}
+    if "OPENBLAS_CORETYPE" not in os.environ:
+        wanted["OPENBLAS_CORETYPE"] = "Haswell"
+    if "NPY_DISABLE_CPU_FEATURES" not in os.environ:
+        wanted["NPY_DISABLE_CPU_FEATURES"] = _numpy_avx512_features()
+    if not wanted:
+        return
+    if "numpy" in sys.modules:
+        warnings.warn(
+            "assistdress was imported after numpy: OpenBLAS and numpy have already chosen "
+            "their kernels for this CPU, so runs in this process may differ from the "
+            "assistdress command's (import assistdress first, or set "
+            + " and ".join(f"{k}={v!r}" for k, v in wanted.items())
+            + " before starting Python)",
+            RuntimeWarning,
+            stacklevel=3,
+        )
+        return
+    os.environ.update(wanted)
 
 
 def _numpy_avx512_features() -> str:

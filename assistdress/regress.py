@@ -417,9 +417,20 @@ def _recorded() -> dict:
         "python": platform.python_version(),
         "pybullet": _version("pybullet"),
         "numpy": _version("numpy"),
+        "cpu": _cpu_model(),
         "blas_kernels": blas_kernels(),
         "numpy_simd_off": os.environ.get("NPY_DISABLE_CPU_FEATURES", ""),
     }
+
+
+def _cpu_model() -> str | None:
+    """The CPU's model name (``/proc/cpuinfo``), or what ``platform`` says."""
+    try:
+        with open("/proc/cpuinfo") as f:
+            line = next((ln for ln in f if ln.startswith("model name")), "")
+    except OSError:
+        line = ""
+    return line.partition(":")[2].strip() or platform.processor() or None
 
 
 def _version(package: str) -> str | None:

@@ -314,6 +314,10 @@ def test_importing_the_package_first_pins_the_blas_kernels_and_keeps_a_choice_ma
     env["OPENBLAS_CORETYPE"] = "Zen"
     got = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True)
     assert got.stdout.strip() == "Zen", got.stderr
+    # An OpenBLAS choice made beforehand (the development machines preset Haswell) does
+    # not skip numpy's pin: it did until session 38, and runs differed on an AVX-512 EPYC.
+    got = subprocess.run([sys.executable, "-c", simd], env=env, capture_output=True, text=True)
+    assert ("AVX512_ICL" in got.stdout) == (expected == "Haswell"), got.stdout + got.stderr
     if expected == "Haswell":  # too late once numpy is loaded: it says so and pins nothing
         late = "import numpy, assistdress; print(assistdress.blas_kernels())"
         del env["OPENBLAS_CORETYPE"]
