@@ -131,11 +131,15 @@ class EmulatedServo:
         )
         self.table[MOVING] = 1 if abs(self.velocity) > 1e-6 else 0
 
-    def advance(self, dt: float, now: float) -> None:
-        """Move toward the goal at the profile velocity (the velocity limit when it is 0)."""
+    def advance(self, dt: float, now: float, bus_pending: bool = False) -> None:
+        """Move toward the goal at the profile velocity (the velocity limit when it is 0).
+
+        ``bus_pending``: bytes from the host wait unread, so the bus is not quiet (the
+        emulator's thread, not the host, was late) and the watchdog does not trip.
+        """
         struct.pack_into("<H", self.table, REALTIME_TICK, int(now * 1000) % 32768)
         wd = self.table[BUS_WATCHDOG]
-        if 0 < wd < 128 and now - self.last_contact > wd * 0.020:
+        if 0 < wd < 128 and not bus_pending and now - self.last_contact > wd * 0.020:
             self.watchdog_tripped = True
             self.table[BUS_WATCHDOG] = 0xFF  # -1: tripped, motion stopped
         moving = (
@@ -280,7 +284,7 @@ class DynamixelChain:
                 dt = now - self._last_advance
                 self._last_advance = now
                 for s in self.servos.values():
-                    s.advance(dt, now)
+                    s.advance(dt, now, bus_pending=bool(ready))
             if not ready:
                 continue
             try:

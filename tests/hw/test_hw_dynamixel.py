@@ -9,7 +9,7 @@ from hw_helpers import later, once_then, smooth_move
 
 from hw.drivers.base import ConnectTimeout, DriverError
 from hw.drivers.dynamixel import DynamixelDriver, joints_for_model
-from hw.emulators.dynamixel_chain import BUS_WATCHDOG, DynamixelChain
+from hw.emulators.dynamixel_chain import BUS_WATCHDOG, DynamixelChain, EmulatedServo
 from hw.monitor import RunMonitor
 from hw.play import play
 from hw.safety import SafetyEnvelope
@@ -28,6 +28,10 @@ def chain(omx):
 
 
 def _driver(chain, model, **kw):
+    # A 0.5 s bus watchdog unless a test sets its own: with the driver's 0.1 s a host
+    # loop stalled for 100 ms by a loaded test machine trips it, and the adapter-unplug
+    # test once stopped on that "hardware_fault" instead of the driver error it checks.
+    kw.setdefault("watchdog_s", 0.5)
     d = DynamixelDriver.for_model(chain.port, model, baudrate=BAUD, **kw)
     d.connect(1.0)
     return d
@@ -124,6 +128,17 @@ def test_bus_watchdog_stops_servos_when_the_host_goes_quiet(chain, omx):
         assert any("bus watchdog expired" in f for f in state.faults)
     finally:
         d.close()
+
+
+def test_the_emulated_watchdog_waits_while_host_bytes_are_unread():
+    # The emulator's thread can be late (a loaded machine): bytes the host sent meanwhile
+    # mean the bus was not quiet, as a real servo, reading them as they come, would know.
+    late = EmulatedServo(1, last_contact=10.0)
+    late.table[BUS_WATCHDOG] = 5  # 100 ms
+    late.advance(0.002, 10.3, bus_pending=True)
+    assert not late.watchdog_tripped
+    late.advance(0.002, 10.3)
+    assert late.watchdog_tripped and late.table[BUS_WATCHDOG] == 0xFF
 
 
 def test_reboot_clears_overload(chain, omx):
