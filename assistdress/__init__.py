@@ -33,22 +33,9 @@ import warnings
 
 
 def _pin_blas_kernels() -> None:
-    """Pin OpenBLAS and numpy's loops to AVX2, each unless its own variable is set.
-
-    The two are independent: a machine whose environment already sets
-    ``OPENBLAS_CORETYPE`` (this project's development machines set it to Haswell) still
-    gets numpy's AVX-512 loops unless ``NPY_DISABLE_CPU_FEATURES`` is set as well; until
-    session 38 a preset ``OPENBLAS_CORETYPE`` skipped both, and the fast suite's
-    300-triangle robe then ended differently on an AVX-512 EPYC (right arm 12% in, not
-    79%) and matched its baseline with the numpy pin.
-    """
-    if platform.machine().lower() not in ("x86_64", "amd64"):
-        return
-    try:
-        with open("/proc/cpuinfo") as f:
-            flags = next((line for line in f if line.startswith("flags")), "").split()
-    except OSError:
-        return
+    """Pin OpenBLAS and numpy's loops to AVX2, each unless its own variable is set (a
+    preset ``OPENBLAS_CORETYPE`` must not skip numpy's pin: see the module's docstring)."""
+    flags = cpuinfo("flags").split()
     if not ("avx2" in flags and "fma" in flags):
         return
     wanted = {}
@@ -70,6 +57,19 @@ def _pin_blas_kernels() -> None:
         )
         return
     os.environ.update(wanted)
+
+
+def cpuinfo(key: str) -> str:
+    """The value of the first ``key`` line of ``/proc/cpuinfo`` on x86-64 ("" elsewhere,
+    or where it cannot be read)."""
+    if platform.machine().lower() not in ("x86_64", "amd64"):
+        return ""
+    try:
+        with open("/proc/cpuinfo") as f:
+            line = next((ln for ln in f if ln.split(":")[0].strip() == key), "")
+    except OSError:
+        return ""
+    return line.partition(":")[2].strip()
 
 
 def _numpy_avx512_features() -> str:

@@ -34,7 +34,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from assistdress import blas_kernels
+from assistdress import blas_kernels, cpuinfo
 from assistdress.folders import new_folder
 from assistdress.pool import Job, JobResult, execute, sigterm_as_interrupt
 from assistdress.scenario import ScenarioError
@@ -417,20 +417,10 @@ def _recorded() -> dict:
         "python": platform.python_version(),
         "pybullet": _version("pybullet"),
         "numpy": _version("numpy"),
-        "cpu": _cpu_model(),
+        "cpu": cpuinfo("model name") or platform.processor() or None,
         "blas_kernels": blas_kernels(),
         "numpy_simd_off": os.environ.get("NPY_DISABLE_CPU_FEATURES", ""),
     }
-
-
-def _cpu_model() -> str | None:
-    """The CPU's model name (``/proc/cpuinfo``), or what ``platform`` says."""
-    try:
-        with open("/proc/cpuinfo") as f:
-            line = next((ln for ln in f if ln.startswith("model name")), "")
-    except OSError:
-        line = ""
-    return line.partition(":")[2].strip() or platform.processor() or None
 
 
 def _version(package: str) -> str | None:
